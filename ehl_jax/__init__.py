@@ -1,0 +1,52 @@
+"""ehl-jax: differentiable soft elastohydrodynamic impact of a power-law tip on a rigid wall.
+
+Importing the package turns on float64 in JAX: every computation runs in double precision.
+"""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+from . import dry_contact  # noqa: E402
+from .api import QuasiStaticWarning, simulate, simulate_dimensionless, solver_from_name  # noqa: E402
+from .discretise import GridConfig, discretise  # noqa: E402
+from .dynamics import Discretisation, Forcing, vector_field  # noqa: E402
+from .grid import RadialGrid, clustered_grid, uniform_grid  # noqa: E402
+from .kernel import ElasticKernel, elastic_kernel  # noqa: E402
+from .results import EndObservables, SimulationResult, TimeSeries, end_observables  # noqa: E402
+from .scales import Scales, Scene, quasi_static_phi, scales  # noqa: E402
+from .solve import SolverConfig, Status, Trajectory, default_solver, power_law_forcing, solve  # noqa: E402
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Discretisation",
+    "ElasticKernel",
+    "EndObservables",
+    "Forcing",
+    "GridConfig",
+    "QuasiStaticWarning",
+    "RadialGrid",
+    "Scales",
+    "Scene",
+    "SimulationResult",
+    "SolverConfig",
+    "Status",
+    "TimeSeries",
+    "Trajectory",
+    "clustered_grid",
+    "default_solver",
+    "discretise",
+    "dry_contact",
+    "elastic_kernel",
+    "end_observables",
+    "power_law_forcing",
+    "quasi_static_phi",
+    "scales",
+    "simulate",
+    "simulate_dimensionless",
+    "solve",
+    "solver_from_name",
+    "uniform_grid",
+    "vector_field",
+]
