@@ -29,6 +29,7 @@ __all__ = [
     "delta_max",
     "time_to_max_compression",
     "printed_height_factor",
+    "compare_with_dry_contact",
 ]
 
 
@@ -83,16 +84,16 @@ def _pressure_closed_form(r, a, n):
     inside = r < a
     rr = np.where(inside, r, 0.0)
     root = np.sqrt(np.clip(a**2 - rr**2, 0.0, None))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        acosh = np.where(rr > 0, np.arccosh(np.maximum(a / np.where(rr > 0, rr, 1.0), 1.0)), np.inf)
+    positive = rr > 0
+    acosh = np.arccosh(np.maximum(a / np.where(positive, rr, a), 1.0))  # 0 on the axis
     if n == 1:
         # (n kappa/4) int_r^a dx/sqrt(x^2-r^2) with kappa(1) = pi/2
-        value = (math.pi / 8) * acosh
+        value = np.where(positive, (math.pi / 8) * acosh, np.inf)
     elif n == 2:
         value = root
     elif n == 3:
         # (9 pi/16) int x^2/sqrt(x^2-r^2) = (9 pi/32) [a root + r^2 acosh]
-        value = (9 * math.pi / 32) * (a * root + np.where(rr > 0, rr**2 * acosh, 0.0))
+        value = (9 * math.pi / 32) * (a * root + rr**2 * acosh)
     else:  # n == 6, kappa = 16/5: (24/5) int x^5/sqrt(x^2-r^2)
         value = (24 / 5) * root * (3 * a**4 + 4 * a**2 * rr**2 + 8 * rr**4) / 15
     return np.where(inside, value, 0.0)
@@ -130,3 +131,24 @@ def pressure(r, delta, n, method: str = "auto"):
     if method == "closed" or (method == "auto" and closed):
         return _pressure_closed_form(r, a, n)
     return _pressure_quadrature(r, a, n)
+
+
+def compare_with_dry_contact(result, min_force: float = 0.05):
+    """Relative differences between a run's pressures and DCM at delta_num(t) = u(0, t).
+
+    For every saved time whose film force exceeds ``min_force`` (the approach has begun):
+    max |p - p_dcm| / max p_dcm and the ring-weighted L2 norm ||p - p_dcm|| / ||p_dcm||.
+    Returns (times, max_relative, l2_relative) as numpy arrays. For n = 1 the DCM pressure
+    is log-singular on the axis; cell centres are off the axis, so the values stay finite.
+    """
+    series = result.series
+    r = np.asarray(result.r)
+    weights = np.gradient(r) * r
+    keep = np.flatnonzero(series.force > min_force)
+    max_rel, l2_rel = [], []
+    for i in keep:
+        p = series.pressure[i]
+        dry = pressure(r, series.u_center[i], result.n)
+        max_rel.append(np.max(np.abs(p - dry)) / np.max(dry))
+        l2_rel.append(np.sqrt(np.sum(weights * (p - dry) ** 2) / np.sum(weights * dry**2)))
+    return series.times[keep], np.asarray(max_rel), np.asarray(l2_rel)

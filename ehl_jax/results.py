@@ -82,6 +82,8 @@ class SimulationResult(eqx.Module):
     h: np.ndarray
     p: np.ndarray
     u: np.ndarray
+    position: float
+    velocity: float
     series: TimeSeries
     bubble_volume: float
     dimple_depth: float
@@ -158,6 +160,8 @@ def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation
         h=np.asarray(gap(state, forcing)),
         p=np.asarray(pressure(state, model)),
         u=np.asarray(state.displacement),
+        position=float(state.position),
+        velocity=float(state.velocity),
         series=series,
         bubble_volume=obs.bubble_volume if ok else nan,
         dimple_depth=obs.dimple_depth if ok else nan,
