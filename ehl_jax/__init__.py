@@ -3,7 +3,14 @@
 Importing the package turns on float64 in JAX: every computation runs in double precision.
 """
 
-import jax
+import os
+
+# One OpenBLAS thread unless the user chose otherwise: jaxlib's dense LU runs on the bundled
+# OpenBLAS, whose 2-thread default stalls badly on a loaded 2-core machine. Set
+# OPENBLAS_NUM_THREADS before importing ehl_jax (or numpy/jax) to change it.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

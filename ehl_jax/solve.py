@@ -74,7 +74,7 @@ class SolverConfig(eqx.Module):
     max_steps: int = eqx.field(static=True, default=4096)
     initial_position: float = 1.0
     t_max: float = 30.0
-    contact_floor: float = 1e-4
+    contact_floor: float = 1e-5
     save_times: tuple[float, ...] | None = eqx.field(static=True, default=None)
     pcoeff: float = 0.3
     icoeff: float = 0.4

@@ -1,0 +1,237 @@
+"""Command line interface: ``ehl-jax COMMAND ...`` (``python -m ehl_jax.cli COMMAND ...``).
+
+Commands:
+
+    simulate   one run, dimensionless (--n, --stokes) or physical (--n, --k, --V, --mass,
+               --e-star, --eta; SI units), to rebound onset; writes result.json, result.npz
+               and summary.png to --out.
+
+``main(argv)`` returns the exit code: 0 when the run ends in rebound or contact, 1 when the
+solver reports a failure (the outputs are still written), 2 on bad input (printed as
+``error: <message>`` on stderr).
+"""
+
+# BLAS is pinned to one thread by importing ehl_jax (see ehl_jax/__init__.py).
+import argparse
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import ehl_jax
+from ehl_jax.api import SOLVER_NAMES, check_exponent, check_positive
+
+__all__ = ["main", "build_parser"]
+
+DEFAULT_STOKES = 1000.0
+DEFAULT_OUT = "runs/simulate"
+# (flag, attribute of the parsed namespace, Scene field)
+PHYSICAL_FLAGS = (
+    ("--k", "k", "k"),
+    ("--V", "V", "approach_speed"),
+    ("--mass", "mass", "mass"),
+    ("--e-star", "e_star", "e_star"),
+    ("--eta", "eta", "viscosity"),
+)
+OPTIONAL_PHYSICAL_FLAGS = (("--density", "density", "density"), ("--poisson", "poisson", "poisson"))
+_NEEDED = " ".join(flag for flag, _, _ in PHYSICAL_FLAGS)
+
+
+class _UsageError(Exception):
+    def __init__(self, parser: argparse.ArgumentParser, message: str):
+        super().__init__(message)
+        self.parser = parser
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors reach main() (which returns 2) instead of exiting."""
+
+    def error(self, message):
+        raise _UsageError(self, message)
+
+
+def _add_simulate(sub) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="one run to rebound onset",
+        description=(
+            "Run one impact to rebound onset and write DIR/result.json, DIR/result.npz and "
+            "DIR/summary.png. Give either --stokes (dimensionless run) or all of --k --V --mass "
+            "--e-star --eta (a physical scene in SI units); default --stokes 1000."
+        ),
+    )
+    p.add_argument(
+        "--n", type=float, default=2.0, help="profile exponent of f = r^n/(2k), in [1, 16] (default 2)"
+    )
+    p.add_argument("--stokes", type=float, help=f"Stokes number St (default {DEFAULT_STOKES:g})")
+    phys = p.add_argument_group("physical scene (SI units; instead of --stokes)")
+    phys.add_argument("--k", type=float, help="profile constant k of f = r^n/(2k) [m^(n-1)]; n = 2: radius R")
+    phys.add_argument("--V", type=float, help="approach speed V0 [m/s]")
+    phys.add_argument("--mass", type=float, help="mass m [kg]")
+    phys.add_argument("--e-star", type=float, help="contact modulus E* = E/(1 - nu^2) [Pa]")
+    phys.add_argument("--eta", type=float, help="film viscosity [Pa s]")
+    phys.add_argument("--density", type=float, help="solid density [kg/m^3], for the quasi-static check phi")
+    phys.add_argument("--poisson", type=float, help="Poisson ratio of the solid, for phi (default 0.5)")
+    num = p.add_argument_group("numerics")
+    num.add_argument("--grid", type=int, default=200, metavar="N", help="number of cells (default 200)")
+    num.add_argument("--uniform", action="store_true", help="uniform grid (default: clustered at the rim)")
+    num.add_argument(
+        "--solver", default="kvaerno5", choices=tuple(SOLVER_NAMES), help="diffrax solver (default kvaerno5)"
+    )
+    num.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-5)")
+    num.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-5)")
+    p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output folder (default {DEFAULT_OUT})")
+    p.set_defaults(func=_cmd_simulate)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="ehl-jax", description="Soft elastohydrodynamic impact simulator (JAX/diffrax).")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {ehl_jax.__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    _add_simulate(sub)
+    return parser
+
+
+def _scene(args):
+    """The Scene of the physical flags, or None for a dimensionless run; ValueError on a mix."""
+    given = [flag for flag, attr, _ in PHYSICAL_FLAGS if getattr(args, attr) is not None]
+    optional = [flag for flag, attr, _ in OPTIONAL_PHYSICAL_FLAGS if getattr(args, attr) is not None]
+    if args.stokes is not None and (given or optional):
+        raise ValueError(
+            f"--stokes and {', '.join(given + optional)}: give either --stokes (dimensionless run) "
+            "or the physical flags --k --V --mass --e-star --eta, not both"
+        )
+    if not given:
+        if optional:
+            raise ValueError(f"{', '.join(optional)}: only with a physical scene ({_NEEDED})")
+        return None
+    missing = [flag for flag, attr, _ in PHYSICAL_FLAGS if getattr(args, attr) is None]
+    if missing:
+        raise ValueError(f"{', '.join(missing)}: missing; a physical scene needs all of {_NEEDED}")
+    fields = {
+        field: check_positive(flag.lstrip("-"), getattr(args, attr)) for flag, attr, field in PHYSICAL_FLAGS
+    }
+    if args.density is not None:
+        fields["density"] = check_positive("density", args.density)
+    if args.poisson is not None:
+        if not (math.isfinite(args.poisson) and -1.0 < args.poisson <= 0.5):
+            raise ValueError(f"poisson={args.poisson!r}: must lie in (-1, 0.5]")
+        fields["poisson"] = args.poisson
+    return ehl_jax.Scene(n=check_exponent(args.n), **fields)
+
+
+def _configs(args):
+    if args.grid < 16:
+        raise ValueError(f"--grid {args.grid}: need at least 16 cells")
+    grid = ehl_jax.GridConfig(n_cells=args.grid, clustered=not args.uniform)
+    tolerances = {name: getattr(args, name) for name in ("rtol", "atol") if getattr(args, name) is not None}
+    config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(args.solver), **tolerances)
+    return grid, config
+
+
+def _fmt(value, digits: int = 6) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan"
+    return f"{value:.{digits}g}"
+
+
+def _summary(result, wall_s: float, phi: float | None) -> str:
+    rows = [
+        ("status", result.status),
+        ("message", result.message),
+        ("n", _fmt(result.n)),
+        ("St", _fmt(result.stokes)),
+        ("t_end", _fmt(result.t_end)),
+        ("t_end_shifted", _fmt(result.t_end_shifted)),
+        ("bubble_volume", _fmt(result.bubble_volume)),
+        ("dimple_depth", _fmt(result.dimple_depth)),
+        ("h_center", _fmt(result.h_center)),
+        ("h_min", _fmt(result.h_min)),
+        ("r_rim", _fmt(result.r_rim)),
+        ("u_center", _fmt(result.u_center)),
+        ("p_max", _fmt(result.p_max)),
+        ("r_p_max", _fmt(result.r_p_max)),
+        ("energy_error", _fmt(result.energy_error, 3)),
+        ("steps", f"{result.steps_accepted} accepted, {result.steps_rejected} rejected"),
+        ("wall time", f"{wall_s:.2f} s"),
+    ]
+    if result.scales is not None:
+        sc = result.scales
+        rows += [
+            ("H [m]", _fmt(float(sc.height), 4)),
+            ("L [m]", _fmt(float(sc.radius), 4)),
+            ("P [Pa]", _fmt(float(sc.pressure), 4)),
+            ("T [s]", _fmt(float(sc.time), 4)),
+            ("bubble [m^3]", _fmt(result.bubble_volume_physical, 4)),
+        ]
+        if phi is not None:
+            rows.append(("phi", _fmt(phi, 3)))
+    width = max(len(name) for name, _ in rows)
+    return "\n".join(f"  {name:<{width}}  {value}" for name, value in rows)
+
+
+def _cmd_simulate(args) -> int:
+    from ehl_jax.io import config_to_dict, versions, write_result
+    from ehl_jax.plotting import plot_summary
+
+    scene = _scene(args)
+    grid, config = _configs(args)
+    if scene is None:
+        n = check_exponent(args.n)
+        stokes = check_positive("stokes", DEFAULT_STOKES if args.stokes is None else args.stokes)
+        phi = None
+    else:
+        n = float(scene.n)
+        stokes = float(ehl_jax.scales(scene).stokes)
+        phi = float(ehl_jax.quasi_static_phi(scene)) if scene.density is not None else None
+    print(
+        f"compiling and running n={n:g}, St={stokes:.6g}, N={grid.n_cells} (first run compiles, ~5-10 s)",
+        flush=True,
+    )
+    start = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ehl_jax.QuasiStaticWarning)
+        if scene is None:
+            result = ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid)
+        else:
+            result = ehl_jax.simulate(scene, config=config, grid=grid)
+    wall_s = time.perf_counter() - start
+    sys.stdout.flush()
+    for warning in caught:
+        print(f"warning: {warning.message}", file=sys.stderr)
+    print(f"done in {wall_s:.2f} s")
+    print(_summary(result, wall_s, phi))
+
+    out = Path(args.out)
+    extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions())
+    if phi is not None:
+        extra["phi"] = phi
+    json_path, npz_path = write_result(result, out, **extra)
+    png_path = plot_summary(result, out / "summary.png")
+    print(f"wrote {json_path}, {npz_path.name}, {png_path.name}")
+    return 0 if result.ok else 1
+
+
+def main(argv=None) -> int:
+    """Run the command line ``argv`` (default sys.argv[1:]); returns the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except _UsageError as exc:
+        exc.parser.print_usage(sys.stderr)
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except SystemExit as exc:  # --help, --version
+        return exc.code if isinstance(exc.code, int) else 0
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
