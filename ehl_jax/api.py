@@ -35,7 +35,8 @@ class QuasiStaticWarning(UserWarning):
 SOLVER_NAMES = {
     "kvaerno5": default_solver,
     "kvaerno3": lambda: dfx.Kvaerno3(root_finder=dfx.with_stepsize_controller_tols(dfx.VeryChord)(kappa=0.5)),
-    "implicit_euler": lambda: dfx.ImplicitEuler(root_finder=dfx.with_stepsize_controller_tols(dfx.VeryChord)(kappa=0.5)),
+    # the relaxed chord test makes first-order steps diverge: keep diffrax's default here
+    "implicit_euler": dfx.ImplicitEuler,
 }
 
 

@@ -10,7 +10,7 @@ import numpy as np
 from .dynamics import Discretisation, Forcing, gap, pressure, split_state
 from .observables import bubble_volume, dimple_depth, elastic_energy, force, kinetic_energy, total_energy
 from .scales import Scales
-from .solve import STATUS_MESSAGES, Status, Trajectory
+from .solve import STATUS_MESSAGES, Status, Trajectory, solver_message
 
 __all__ = ["TimeSeries", "SimulationResult", "EndObservables", "end_observables", "build_result"]
 
@@ -145,6 +145,8 @@ def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation
     if scales is not None:
         physical = obs.bubble_volume * float(scales.volume)
     message = STATUS_MESSAGES[status]
+    if status is Status.failed:
+        message += f"; diffrax: {solver_message(trajectory.solver_result)}"
     if status is Status.contact:
         message += f" at t = {obs.t_end:.6g}, r = {obs.r_rim:.4g}"
     ok = status in (Status.rebound, Status.contact)

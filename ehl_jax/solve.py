@@ -23,7 +23,7 @@ import optimistix as optx
 from ._types import Scalar
 from .dynamics import Discretisation, Forcing, gap, join_state, split_state, vector_field
 
-__all__ = ["Status", "SolverConfig", "Trajectory", "default_solver", "power_law_forcing", "solve"]
+__all__ = ["Status", "solver_message", "SolverConfig", "Trajectory", "default_solver", "power_law_forcing", "solve"]
 
 
 class Status(enum.IntEnum):
@@ -45,6 +45,11 @@ STATUS_MESSAGES = {
     Status.negative_gap: "a negative gap appeared in the solution",
     Status.non_finite: "a non-finite value appeared in the solution",
 }
+
+
+def solver_message(code) -> str:
+    """diffrax's own message for a result code of ``Trajectory.solver_result``."""
+    return dfx.RESULTS._index_to_message[int(code)]
 
 
 def default_solver() -> dfx.AbstractImplicitSolver:
@@ -96,6 +101,7 @@ class Trajectory(eqx.Module):
     status: jax.Array
     steps_accepted: jax.Array
     steps_rejected: jax.Array
+    solver_result: jax.Array
 
 
 def power_law_forcing(model: Discretisation, n, stokes) -> Forcing:
@@ -185,4 +191,5 @@ def solve(forcing: Forcing, model: Discretisation, config: SolverConfig) -> Traj
         status=code,
         steps_accepted=sol.stats["num_accepted_steps"],
         steps_rejected=sol.stats["num_rejected_steps"],
+        solver_result=sol.result._value,
     )
