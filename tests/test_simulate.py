@@ -160,3 +160,14 @@ def test_failures_are_flagged():
     collapse = ehl_jax.simulate_dimensionless(2, 1000.0, config=ehl_jax.SolverConfig(dtmin=0.05, dt0=0.05))
     assert collapse.status == "failed" and not collapse.ok
     assert "dtmin" in collapse.message
+
+
+@pytest.mark.slow
+def test_cubic_grid_order_on_fine_grids():
+    # about a minute: N = 200, 400, 800 at a tight tolerance; Richardson order of h_min
+    config = ehl_jax.SolverConfig(rtol=1e-7, atol=1e-7)
+    levels = [ehl_jax.simulate_dimensionless(3, 1000.0, grid=ehl_jax.GridConfig(n_cells=n), config=config) for n in (200, 400, 800)]
+    h = [run.h_min for run in levels]
+    order = np.log2((h[1] - h[0]) / (h[2] - h[1]))
+    assert 1.4 < order < 3.0, order
+    assert levels[1].bubble_volume == pytest.approx(levels[2].bubble_volume, rel=1e-3)
