@@ -18,16 +18,25 @@ from . import dry_contact  # noqa: E402
 from .api import QuasiStaticWarning, simulate, simulate_dimensionless, solver_from_name  # noqa: E402
 from .discretise import GridConfig, discretise  # noqa: E402
 from .dynamics import Discretisation, Forcing, vector_field  # noqa: E402
+from .gradients import DesignOutputs, GradientResult, value_and_grad, value_and_grad_dimensionless  # noqa: E402
 from .grid import RadialGrid, clustered_grid, uniform_grid  # noqa: E402
 from .kernel import ElasticKernel, elastic_kernel  # noqa: E402
 from .results import EndObservables, SimulationResult, TimeSeries, end_observables  # noqa: E402
 from .scales import Scales, Scene, quasi_static_phi, scales  # noqa: E402
+from .smooth import Smoothing, smooth_bubble_volume, smooth_contact_area  # noqa: E402
 from .solve import SolverConfig, Status, Trajectory, default_solver, power_law_forcing, solve  # noqa: E402
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "DesignOutputs",
     "Discretisation",
+    "GradientResult",
+    "Smoothing",
+    "smooth_bubble_volume",
+    "smooth_contact_area",
+    "value_and_grad",
+    "value_and_grad_dimensionless",
     "ElasticKernel",
     "EndObservables",
     "Forcing",
