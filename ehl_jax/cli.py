@@ -5,6 +5,9 @@ Commands:
     simulate   one run, dimensionless (--n, --stokes) or physical (--n, --k, --V, --mass,
                --e-star, --eta; SI units), to rebound onset; writes result.json, result.npz
                and summary.png to --out.
+    gradient   an objective of the end state (default: the bubble volume) and its gradient
+               with respect to n and St (dimensionless) or n, k and V0 (physical), optionally
+               checked against central finite differences (--check-fd); writes gradient.json.
 
 ``main(argv)`` returns the exit code: 0 when the run ends in rebound or contact, 1 when the
 solver reports a failure (the outputs are still written), 2 on bad input (printed as
@@ -20,7 +23,8 @@ import warnings
 from pathlib import Path
 
 import ehl_jax
-from ehl_jax.api import SOLVER_NAMES, check_exponent, check_positive
+from ehl_jax.api import PHI_LIMIT, SOLVER_NAMES, check_exponent, check_positive
+from ehl_jax.gradients import DIMENSIONLESS_FIELDS, OBJECTIVES, SCENE_FIELDS
 
 __all__ = ["main", "build_parser"]
 
@@ -37,6 +41,17 @@ PHYSICAL_FLAGS = (
 OPTIONAL_PHYSICAL_FLAGS = (("--density", "density", "density"), ("--poisson", "poisson", "poisson"))
 _NEEDED = " ".join(flag for flag, _, _ in PHYSICAL_FLAGS)
 
+DEFAULT_GRADIENT_OUT = "runs/gradient"
+DEFAULT_OBJECTIVE = "bubble_volume"
+DEFAULT_OBJECTIVE_PHYSICAL = "bubble_volume_physical"
+WRT_DIMENSIONLESS = ("n", "stokes")
+WRT_PHYSICAL = ("n", "k", "approach_speed")
+# central differences (f(x + h) - f(x - h)) / 2h with h = FD_STEP max(|x|, FD_FLOOR); the
+# physical fields are all > 0, so there the step is purely relative, h = FD_STEP |x|
+FD_STEP = 1e-4
+FD_FLOOR = 1e-3
+FD_TIGHT_TOL = 1e-7  # looser solver tolerances: a note that the differences carry solver noise
+
 
 class _UsageError(Exception):
     def __init__(self, parser: argparse.ArgumentParser, message: str):
@@ -51,16 +66,8 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(self, message)
 
 
-def _add_simulate(sub) -> None:
-    p = sub.add_parser(
-        "simulate",
-        help="one run to rebound onset",
-        description=(
-            "Run one impact to rebound onset and write DIR/result.json, DIR/result.npz and "
-            "DIR/summary.png. Give either --stokes (dimensionless run) or all of --k --V --mass "
-            "--e-star --eta (a physical scene in SI units); default --stokes 1000."
-        ),
-    )
+def _add_point(p) -> None:
+    """--n, --stokes and the physical flags, shared by simulate and gradient."""
     p.add_argument(
         "--n", type=float, default=2.0, help="profile exponent of f = r^n/(2k), in [1, 16] (default 2)"
     )
@@ -73,6 +80,10 @@ def _add_simulate(sub) -> None:
     phys.add_argument("--eta", type=float, help="film viscosity [Pa s]")
     phys.add_argument("--density", type=float, help="solid density [kg/m^3], for the quasi-static check phi")
     phys.add_argument("--poisson", type=float, help="Poisson ratio of the solid, for phi (default 0.5)")
+
+
+def _add_numerics(p):
+    """--grid, --uniform, --solver, --rtol, --atol; returns the group for more options."""
     num = p.add_argument_group("numerics")
     num.add_argument("--grid", type=int, default=200, metavar="N", help="number of cells (default 200)")
     num.add_argument("--uniform", action="store_true", help="uniform grid (default: clustered at the rim)")
@@ -81,8 +92,75 @@ def _add_simulate(sub) -> None:
     )
     num.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-5)")
     num.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-5)")
+    return num
+
+
+def _add_simulate(sub) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="one run to rebound onset",
+        description=(
+            "Run one impact to rebound onset and write DIR/result.json, DIR/result.npz and "
+            "DIR/summary.png. Give either --stokes (dimensionless run) or all of --k --V --mass "
+            "--e-star --eta (a physical scene in SI units); default --stokes 1000."
+        ),
+    )
+    _add_point(p)
+    _add_numerics(p)
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output folder (default {DEFAULT_OUT})")
     p.set_defaults(func=_cmd_simulate)
+
+
+def _add_gradient(sub) -> None:
+    p = sub.add_parser(
+        "gradient",
+        help="an objective of the end state and its gradient",
+        description=(
+            "Run one impact to rebound onset, differentiating an objective of the end state, and "
+            "write DIR/gradient.json. Dimensionless (--n, --stokes; default --stokes 1000): the "
+            "gradient with respect to n and St. Physical (--n --k --V --mass --e-star --eta, SI "
+            "units): with respect to n, k and V0. --check-fd compares each component with a "
+            "central finite difference (two more runs per parameter)."
+        ),
+    )
+    _add_point(p)
+    grad = p.add_argument_group("gradient")
+    grad.add_argument(
+        "--objective",
+        choices=tuple(OBJECTIVES),
+        metavar="NAME",
+        help=(
+            f"objective, one of {', '.join(OBJECTIVES)} (default {DEFAULT_OBJECTIVE}; physical "
+            f"scene: {DEFAULT_OBJECTIVE_PHYSICAL})"
+        ),
+    )
+    grad.add_argument(
+        "--wrt",
+        metavar="NAMES",
+        help=(
+            f"comma-separated parameters (default {','.join(WRT_DIMENSIONLESS)}; physical scene "
+            f"{','.join(WRT_PHYSICAL)}, there any of {','.join(SCENE_FIELDS)})"
+        ),
+    )
+    grad.add_argument(
+        "--mode", default="reverse", choices=("reverse", "forward"), help="AD mode (default reverse)"
+    )
+    grad.add_argument(
+        "--check-fd",
+        action="store_true",
+        help=(
+            f"also central finite differences, step h = {FD_STEP:g} max(|x|, {FD_FLOOR:g}) "
+            f"(physical fields: {FD_STEP:g} |x|)"
+        ),
+    )
+    _add_numerics(p)
+    p.add_argument(
+        "--out",
+        default=DEFAULT_GRADIENT_OUT,
+        metavar="DIR",
+        help=f"output folder (default {DEFAULT_GRADIENT_OUT})",
+    )
+    p.set_defaults(func=_cmd_gradient)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -90,6 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {ehl_jax.__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     _add_simulate(sub)
+    _add_gradient(sub)
     return parser
 
 
@@ -212,6 +291,190 @@ def _cmd_simulate(args) -> int:
     json_path, npz_path = write_result(result, out, **extra)
     png_path = plot_summary(result, out / "summary.png")
     print(f"wrote {json_path}, {npz_path.name}, {png_path.name}")
+    return 0 if result.ok else 1
+
+
+def _wrt(args, physical: bool) -> tuple[str, ...]:
+    allowed = SCENE_FIELDS if physical else DIMENSIONLESS_FIELDS
+    if args.wrt is None:
+        return WRT_PHYSICAL if physical else WRT_DIMENSIONLESS
+    wrt = tuple(name.strip() for name in args.wrt.split(","))
+    bad = [name for name in wrt if name not in allowed]
+    if bad or not wrt:
+        kind = "a physical scene" if physical else "a dimensionless run (--stokes)"
+        raise ValueError(f"--wrt {args.wrt}: for {kind} allowed are {', '.join(allowed)}")
+    if len(set(wrt)) != len(wrt):
+        raise ValueError(f"--wrt {args.wrt}: a parameter is named twice")
+    return wrt
+
+
+def _objective(args, physical: bool) -> str:
+    if args.objective is None:
+        return DEFAULT_OBJECTIVE_PHYSICAL if physical else DEFAULT_OBJECTIVE
+    if not physical and args.objective.endswith("_physical"):
+        raise ValueError(
+            f"--objective {args.objective}: needs a physical scene ({_NEEDED}); a dimensionless run "
+            f"has no SI units (use {args.objective.removesuffix('_physical')})"
+        )
+    return args.objective
+
+
+def _as_array_scene(scene):
+    """The scene with its design fields as float64 arrays: the jitted gradient then traces
+    them instead of recompiling for every new value (as it would for Python floats)."""
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    return eqx.tree_at(
+        lambda s: [getattr(s, name) for name in SCENE_FIELDS],
+        scene,
+        [jnp.asarray(float(getattr(scene, name)), dtype=jnp.float64) for name in SCENE_FIELDS],
+    )
+
+
+def _rel_diff(ad: float, fd: float) -> float:
+    return abs(ad - fd) / max(abs(fd), sys.float_info.min)
+
+
+def _cmd_gradient(args) -> int:
+    import diffrax as dfx
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    from ehl_jax.discretise import default_rim_width, dry_rim_radius
+    from ehl_jax.gradients import value_and_grad, value_and_grad_dimensionless
+    from ehl_jax.io import config_to_dict, versions, write_gradient
+
+    scene = _scene(args)
+    physical = scene is not None
+    wrt = _wrt(args, physical)
+    objective = _objective(args, physical)
+    grid, config = _configs(args)
+    if args.mode == "forward":
+        config = eqx.tree_at(lambda c: c.adjoint, config, dfx.ForwardMode())
+    phi = None
+    if physical:
+        scene = _as_array_scene(scene)
+        n = float(scene.n)
+        stokes = float(ehl_jax.scales(scene).stokes)
+        if scene.density is not None:
+            phi = float(ehl_jax.quasi_static_phi(scene))
+        # Pin the rim clustering at the base point: value_and_grad rebuilds the grid from the
+        # scene's (n, St), and the shifted runs of --check-fd would otherwise see other grids.
+        if grid.clustered:
+            grid = ehl_jax.GridConfig(
+                n_cells=grid.n_cells,
+                r_out=grid.r_out,
+                clustered=True,
+                rim_radius=dry_rim_radius(n) if grid.rim_radius is None else grid.rim_radius,
+                rim_width=default_rim_width(stokes) if grid.rim_width is None else grid.rim_width,
+            )
+        point = {name: float(getattr(scene, name)) for name in SCENE_FIELDS}
+
+        def evaluate(values: dict):
+            shifted = eqx.tree_at(
+                lambda s: [getattr(s, name) for name in values],
+                scene,
+                [jnp.asarray(v, dtype=jnp.float64) for v in values.values()],
+            )
+            return value_and_grad(objective, shifted, wrt, config=config, grid=grid, mode=args.mode)
+
+        floor = 0.0
+    else:
+        n = check_exponent(args.n)
+        stokes = check_positive("stokes", DEFAULT_STOKES if args.stokes is None else args.stokes)
+        model = ehl_jax.discretise(grid, n, stokes)  # one grid for the run and the shifted runs
+        point = {"n": n, "stokes": stokes}
+
+        def evaluate(values: dict):
+            at = {**point, **values}
+            return value_and_grad_dimensionless(
+                objective, at["n"], at["stokes"], wrt, config=config, model=model, mode=args.mode
+            )
+
+        floor = FD_FLOOR
+    print(
+        f"compiling and running {objective} and its gradient wrt {', '.join(wrt)} at n={n:g}, "
+        f"St={stokes:.6g}, N={grid.n_cells}, {args.mode} mode (first run compiles, ~10-30 s)",
+        flush=True,
+    )
+    if phi is not None and phi > PHI_LIMIT:
+        print(
+            f"warning: phi={phi:.3g} > {PHI_LIMIT}: elastic waves are not fast against the impact; "
+            "the quasi-static model does not hold for this scene",
+            file=sys.stderr,
+        )
+    start = time.perf_counter()
+    result = evaluate({})
+    wall_s = time.perf_counter() - start
+    print(f"done in {wall_s:.2f} s")
+
+    fd, rel_diff, steps = {}, {}, {}
+    fd_wall_s = None
+    if args.check_fd and result.ok:
+        if max(float(config.rtol), float(config.atol)) > FD_TIGHT_TOL:
+            print(
+                f"note: at rtol={float(config.rtol):g}, atol={float(config.atol):g} the adaptive steps put "
+                "noise of about rtol |f| / h into the differences (up to percents); for a tight check use "
+                "--rtol 1e-8 --atol 1e-8"
+            )
+        fd_start = time.perf_counter()
+        total = 2 * len(wrt)
+        count = 0
+        for name in wrt:
+            x = point[name]
+            h = FD_STEP * max(abs(x), floor)
+            steps[name] = h
+            values = []
+            for sign in (1, -1):
+                count += 1
+                t0 = time.perf_counter()
+                shifted = evaluate({name: x + sign * h})
+                values.append(shifted.value)
+                print(
+                    f"  fd {count}/{total}: {name} = {x:.6g} {'+-'[sign < 0]} {h:.3g}: {shifted.status}, "
+                    f"value {_fmt(shifted.value, 10)} ({time.perf_counter() - t0:.2f} s)",
+                    flush=True,
+                )
+            fd[name] = (values[0] - values[1]) / (2 * h)
+            rel_diff[name] = _rel_diff(result.gradient[name], fd[name])
+        fd_wall_s = time.perf_counter() - fd_start
+    elif args.check_fd:
+        print("finite differences skipped: the run failed")
+
+    rows = [("status", result.status), ("message", result.message), ("objective", objective)]
+    rows.append(("value", _fmt(result.value, 10)))
+    width = max([len(name) for name, _ in rows] + [len(f"d/d{name}") for name in wrt])
+    lines = [f"  {name:<{width}}  {value}" for name, value in rows]
+    for name in wrt:
+        line = f"  {'d/d' + name:<{width}}  {_fmt(result.gradient[name], 10):>17}"
+        if name in fd:
+            line += f"   fd {_fmt(fd[name], 10):>17}   rel diff {_fmt(rel_diff[name], 3)}"
+        lines.append(line)
+    if fd_wall_s is not None:
+        lines.append(f"  {'fd wall time':<{width}}  {fd_wall_s:.2f} s ({2 * len(wrt)} runs)")
+    print("\n".join(lines))
+
+    data = dict(
+        objective=objective,
+        value=result.value,
+        gradient={name: result.gradient[name] for name in wrt},
+        status=result.status,
+        message=result.message,
+        ok=result.ok,
+        mode=args.mode,
+        wrt=list(wrt),
+        point=point,
+    )
+    if physical:
+        data["stokes"] = stokes
+    if args.check_fd:
+        data.update(fd=fd, rel_diff=rel_diff, fd_step=steps, fd_wall_s=fd_wall_s)
+    data.update(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions())
+    if phi is not None:
+        data["phi"] = phi
+    json_path = write_gradient(Path(args.out), data)
+    print(f"wrote {json_path}")
     return 0 if result.ok else 1
 
 

@@ -1,5 +1,6 @@
 """Writing a SimulationResult to disk: ``result.json`` (scalars, settings, versions) and
-``result.npz`` (end profiles and time series). The simulator core does no I/O; this does.
+``result.npz`` (end profiles and time series), and a gradient check to ``gradient.json``.
+The simulator core does no I/O; this does.
 
 JSON has no NaN or infinity: every non-finite number is written as ``null``.
 """
@@ -20,6 +21,7 @@ __all__ = [
     "SCALAR_FIELDS",
     "result_to_dict",
     "write_result",
+    "write_gradient",
     "config_to_dict",
     "scene_to_dict",
     "scales_to_dict",
@@ -181,3 +183,14 @@ def write_result(result: SimulationResult, out_dir, **extra) -> tuple[Path, Path
     arrays.update({name: np.asarray(getattr(result.series, name)) for name in _SERIES_FIELDS})
     np.savez(npz_path, **arrays)
     return json_path, npz_path
+
+
+def write_gradient(out_dir, data: dict) -> Path:
+    """Write ``out_dir/gradient.json``: ``data`` (objective, value, gradient, ... as built by
+    ``ehl-jax gradient``) made JSON-ready, non-finite numbers as null. Creates ``out_dir``;
+    returns the path."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    json_path = out_dir / "gradient.json"
+    json_path.write_text(json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n")
+    return json_path
