@@ -143,7 +143,7 @@ def _add_gradient(sub) -> None:
         ),
     )
     grad.add_argument(
-        "--mode", default="reverse", choices=("reverse", "forward"), help="AD mode (default reverse)"
+        "--mode", default="forward", choices=("forward", "reverse"), help="AD mode (default forward: cheaper for a few parameters)"
     )
     grad.add_argument(
         "--check-fd",

@@ -5,8 +5,11 @@ axis, so d r^n / dn = r^n ln r is finite), the diffrax solve and the located eve
 (diffrax differentiates the event's root by the implicit function theorem). The grid and
 kernel are built from the primal values outside the traced graph.
 
-Reverse mode (``RecursiveCheckpointAdjoint``) and forward mode (``ForwardMode`` + jacfwd)
-are both available; a failed run gives NaN value and gradient with its status beside them.
+Forward mode (``ForwardMode`` + jacfwd, the default) and reverse mode
+(``RecursiveCheckpointAdjoint``) are both available. The default follows
+benchmarks/gradient.py: for the three design parameters at n = 3, St = 1000, value and
+gradient cost about 3x the forward run in forward mode and 6.6x in reverse mode. A failed run
+gives NaN value and gradient with its status beside them.
 """
 
 from __future__ import annotations
@@ -166,22 +169,26 @@ def value_and_grad(
     *,
     config: SolverConfig | None = None,
     grid: GridConfig | None = None,
+    model: Discretisation | None = None,
     smoothing: Smoothing = Smoothing(),
     contact_threshold: float | None = None,
-    mode: str = "reverse",
+    mode: str = "forward",
 ) -> GradientResult:
     """Objective of a physical scene and its gradient with respect to the fields ``wrt``.
 
     objective: a name of OBJECTIVES (e.g. "bubble_volume_physical", "contact_area_physical")
     or a callable DesignOutputs -> scalar. contact_threshold: gap [m] below which the smooth
-    contact area counts (default 1e-3 H). mode: "reverse" or "forward".
+    contact area counts (default 1e-3 H). mode: "forward" (default) or "reverse". model: a prebuilt
+    discretisation, to keep the grid fixed across calls (finite differences, sweeps).
+    The scene's numbers become float64 arrays, so new values reuse the compiled program.
     """
     wrt = _check_wrt(wrt, SCENE_FIELDS)
     n = check_exponent(scene.n)
     for name in SCENE_FIELDS[1:]:
         check_positive(name, getattr(scene, name))
+    scene = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=jnp.float64), scene)
     stokes = float(scales(scene).stokes)
-    model = discretise(grid or GridConfig(), n, stokes)
+    model = model or discretise(grid or GridConfig(), n, stokes)
     params = {k: jnp.asarray(getattr(scene, k), dtype=jnp.float64) for k in wrt}
     value, grads, status = _scene_value_and_grad(
         _resolve(objective), params, scene, model, _config_for(mode, config), smoothing, contact_threshold, mode
@@ -200,7 +207,7 @@ def value_and_grad_dimensionless(
     model: Discretisation | None = None,
     smoothing: Smoothing = Smoothing(),
     contact_threshold: float = DEFAULT_CONTACT_THRESHOLD,
-    mode: str = "reverse",
+    mode: str = "forward",
 ) -> GradientResult:
     """Objective of the dimensionless problem (n, St) and its gradient in n and/or St."""
     wrt = _check_wrt(wrt, DIMENSIONLESS_FIELDS)

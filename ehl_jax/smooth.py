@@ -7,7 +7,8 @@ gradient jump when the rim moves from one cell to the next. The smooth versions 
     r_rim  by a soft-argmin r_s = sum_j r_j softmax(-h / eps_h)_j
     1(r < r_rim) by a logistic weight  s_j = 1 / (1 + exp((r_j - r_s)/eps_r))
 
-(eps_h itself is a constant under differentiation). Defaults are tied to
+(the widths are differentiated too, so that the gradient is that of the function whose
+values are reported and finite differences check it). Defaults are tied to
 the grid: eps_h = 2e-3 h_min (a couple of cells' worth of gap variation at the neck) and
 eps_r = the width of the cell at the rim. All functions are jax and differentiate in h.
 """
@@ -36,7 +37,7 @@ def soft_min(grid: RadialGrid, h: Cells, smoothing: Smoothing = Smoothing()):
     """(h_s, r_s): soft minimum of the gap, -eps log sum_j exp(-h_j/eps), and the soft
     position of the rim, sum_j r_j softmax(-h/eps)_j. h_s lies below min h by at most
     eps log(number of cells within a few eps of the minimum)."""
-    width = smoothing.gap_fraction * jax.lax.stop_gradient(jnp.min(h))
+    width = smoothing.gap_fraction * jnp.min(h)
     logits = -h / width
     h_soft = -width * jax.nn.logsumexp(logits)
     return h_soft, jnp.sum(jax.nn.softmax(logits) * grid.centres)
@@ -44,7 +45,7 @@ def soft_min(grid: RadialGrid, h: Cells, smoothing: Smoothing = Smoothing()):
 
 def _rim_width(grid: RadialGrid, r_rim: Scalar, smoothing: Smoothing) -> Scalar:
     sizes = grid.faces[1:] - grid.faces[:-1]
-    return smoothing.rim_cells * jnp.interp(jax.lax.stop_gradient(r_rim), grid.centres, sizes)
+    return smoothing.rim_cells * jnp.interp(r_rim, grid.centres, sizes)
 
 
 def smooth_bubble_volume(grid: RadialGrid, h: Cells, smoothing: Smoothing = Smoothing()) -> Scalar:

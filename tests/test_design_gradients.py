@@ -61,7 +61,7 @@ def test_fd_matrix(n, stokes):
 def test_reverse_matches_forward_mode(objective):
     model = model_for(3.0, 1000.0)
     config = ehl_jax.SolverConfig(rtol=1e-8, atol=1e-8)
-    rev = value_and_grad_dimensionless(objective, 3.0, 1000.0, model=model, config=config)
+    rev = value_and_grad_dimensionless(objective, 3.0, 1000.0, model=model, config=config, mode="reverse")
     fwd = value_and_grad_dimensionless(objective, 3.0, 1000.0, model=model, config=config, mode="forward")
     for name in ("n", "stokes"):
         assert rev.gradient[name] == pytest.approx(fwd.gradient[name], rel=1e-8)
