@@ -1,0 +1,222 @@
+"""Command line: ``ehl-optimize`` (``python -m optimize.cli``), gradient-based tip-shape search.
+
+    ehl-optimize --objective bubble --vary n --normalise R=7.1e-3 --mass ... --e-star ... \\
+                 --eta ... --V ... --steps 40 --out runs/NAME
+    ehl-optimize --config FILE             (JSON or TOML, keys = the long flags, - or _)
+    ehl-optimize --resume --out runs/NAME --steps 10
+
+Every flag has a default: a soft elastomer hemisphere in air (R = 7.1 mm, E = 1.1 MPa,
+nu = 0.47, rho = 1140 kg/m^3, m = (2/3) pi rho R^3, E* = E/(1 - nu^2), eta = 1.81e-5 Pa s,
+V0 = 0.05 m/s), starting at n = 2 under the normalisation through z = R/10 at r = R/sqrt(5).
+Flags on the command line override the config file.
+
+Exit codes: 0 the run finished (converged or out of iterations), 1 it stopped because every
+trial step failed, 2 bad input (``error: <message>`` on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+import tomllib
+import warnings
+from pathlib import Path
+
+import ehl_jax
+
+from .design import PowerLawDesign
+from .loop import OPTIMIZER_NAMES, numerics, resume, run
+from .objectives import OBJECTIVE_NAMES, from_name
+from .scene import DEFAULTS, default_scene
+
+__all__ = ["main", "build_parser"]
+
+DEFAULT_OUT = "runs/optimize"
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise _UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="ehl-optimize", description="Gradient-based search for contact-maximising tip shapes (ehl_jax).")
+    p.add_argument("--config", metavar="FILE", help="JSON or TOML file with the same fields as the flags")
+    p.add_argument("--objective", choices=OBJECTIVE_NAMES, default="bubble",
+                   help="bubble: minimise the bubble volume; contact: maximise the contact area; combined: "
+                        "w_bubble Omega/Omega0 - w_area A/A0 (default bubble)")
+    p.add_argument("--w-bubble", type=float, default=1.0, help="weight of the bubble volume (combined; default 1)")
+    p.add_argument("--w-area", type=float, default=1.0, help="weight of the contact area (combined; default 1)")
+    p.add_argument("--contact-threshold", type=float, default=None,
+                   help="gap [m] below which the area counts as contact (default 1e-3 H of the initial scene)")
+    p.add_argument("--vary", default="n", help="free design variables, comma-separated among n, k, V0 (default n)")
+    p.add_argument("--normalise", default=f"R={DEFAULTS['radius']:g}",
+                   help="R=<radius m>: profiles through z = R/10 at r = R/sqrt(5) (k follows n); 'none' to free k "
+                        f"(default R={DEFAULTS['radius']:g})")
+    p.add_argument("--n", type=float, default=2.0, help="initial exponent n (default 2)")
+    p.add_argument("--n-min", type=float, default=1.0, help="lower bound of n (default 1)")
+    p.add_argument("--n-max", type=float, default=16.0, help="upper bound of n (default 16)")
+    p.add_argument("--k", type=float, default=None, help="initial k [m^(n-1)] without normalisation (default R)")
+    scene = p.add_argument_group("scene (SI; default: the elastomer hemisphere in air)")
+    scene.add_argument("--mass", type=float, default=None, help="mass [kg] (default (2/3) pi rho R^3)")
+    scene.add_argument("--e-star", type=float, default=None, help="E* [Pa] (default E/(1 - nu^2), E = 1.1 MPa)")
+    scene.add_argument("--eta", type=float, default=DEFAULTS["viscosity"], help="film viscosity [Pa s] (default air)")
+    scene.add_argument("--V", type=float, default=DEFAULTS["approach_speed"], help="approach speed V0 [m/s] (default 0.05)")
+    scene.add_argument("--density", type=float, default=DEFAULTS["density"], help="solid density [kg/m^3] (default 1140)")
+    scene.add_argument("--poisson", type=float, default=DEFAULTS["poisson"], help="Poisson ratio (default 0.47)")
+    loop = p.add_argument_group("loop")
+    loop.add_argument("--optimizer", choices=OPTIMIZER_NAMES, default="adam", help="default adam")
+    loop.add_argument("--lr", type=float, default=None, help="learning rate (default 0.1 adam, 0.5 lbfgs)")
+    loop.add_argument("--steps", type=int, default=40, help="maximum iterations (default 40)")
+    loop.add_argument("--ftol", type=float, default=1e-5, help="objective change tolerance (default 1e-5)")
+    loop.add_argument("--gtol", type=float, default=1e-4, help="gradient norm tolerance (default 1e-4)")
+    loop.add_argument("--max-retries", type=int, default=4, help="step halvings after a failed run (default 4)")
+    loop.add_argument("--grid", type=int, default=100, metavar="N", help="cells (default 100)")
+    loop.add_argument("--uniform", action="store_true", help="uniform grid (default clustered)")
+    loop.add_argument("--rtol", type=float, default=None, help="solver rtol (default 1e-5)")
+    loop.add_argument("--atol", type=float, default=None, help="solver atol (default 1e-5)")
+    loop.add_argument("--no-plots", action="store_true", help="skip convergence.png and profiles.png")
+    p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"run folder (default {DEFAULT_OUT})")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out for --steps more iterations")
+    return p
+
+
+def _load_config(path: str, parser) -> dict:
+    try:
+        text = Path(path).read_bytes()
+    except OSError as exc:
+        raise ValueError(f"--config {path}: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text.decode()) if path.endswith(".toml") else json.loads(text)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ValueError(f"--config {path}: not valid {'TOML' if path.endswith('.toml') else 'JSON'} ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"--config {path}: the top level must be a table of fields")
+    known = {a.dest for a in parser._actions} - {"help", "config"}
+    out = {}
+    for key, value in data.items():
+        dest = key.replace("-", "_").lstrip("_")
+        if dest not in known:
+            raise ValueError(f"--config {path}: unknown field {key!r}")
+        if dest == "vary" and isinstance(value, list):
+            value = ",".join(value)
+        out[dest] = value
+    return out
+
+
+def _parse_args(argv):
+    parser = build_parser()
+    first = parser.parse_args(argv)
+    if first.config:
+        parser.set_defaults(**_load_config(first.config, parser))
+        first = parser.parse_args(argv)
+    return first
+
+
+def _positive(name, value):
+    if value is None:
+        return None
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r}: must be a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name}={value!r}: must be > 0")
+    return value
+
+
+def _normalise(text) -> float | None:
+    if text is None or str(text).lower() in ("none", "off", "no", ""):
+        return None
+    text = str(text)
+    value = text.split("=", 1)[1] if "=" in text else text
+    if "=" in text and text.split("=", 1)[0].strip() != "R":
+        raise ValueError(f"--normalise {text}: expected R=<radius in m> or none")
+    return _positive("--normalise R", value)
+
+
+def _setup(args):
+    radius = _normalise(args.normalise)
+    vary = tuple(v.strip() for v in str(args.vary).split(",") if v.strip())
+    design = PowerLawDesign(vary=vary, normalise=radius, n_bounds=(float(args.n_min), float(args.n_max)))
+    for name in ("eta", "V", "density", "mass", "e_star", "k", "contact_threshold"):
+        _positive(f"--{name.replace('_', '-')}", getattr(args, name))
+    if not (math.isfinite(args.poisson) and -1.0 < args.poisson < 0.5 + 1e-12):
+        raise ValueError(f"--poisson {args.poisson}: must lie in (-1, 0.5]")
+    lo, hi = design.n_bounds
+    if not (math.isfinite(args.n) and lo <= args.n <= hi):
+        raise ValueError(f"--n {args.n}: the initial exponent must lie in [{lo:g}, {hi:g}]")
+    scene = default_scene(n=args.n, radius=radius or DEFAULTS["radius"], poisson=args.poisson, density=args.density,
+                          viscosity=args.eta, approach_speed=args.V, mass=args.mass, e_star=args.e_star)
+    if radius is None:
+        k = args.k if args.k is not None else DEFAULTS["radius"] ** (args.n - 1.0)
+        scene = ehl_jax.Scene(n=scene.n, k=k, approach_speed=scene.approach_speed, mass=scene.mass, e_star=scene.e_star,
+                              viscosity=scene.viscosity, density=scene.density, poisson=scene.poisson)
+    elif args.k is not None:
+        raise ValueError("--k: not with --normalise (k follows n); give --normalise none to set k")
+    objective = from_name(args.objective, args.w_bubble, args.w_area, contact_threshold=args.contact_threshold)
+    if not isinstance(args.steps, int) or args.steps < 0:
+        raise ValueError(f"--steps {args.steps}: must be an integer >= 0")
+    grid, config = numerics(args.grid, not args.uniform, args.rtol, args.atol)
+    return design, objective, scene, grid, config
+
+
+def _describe(scene) -> str:
+    sc = ehl_jax.scales(scene)
+    phi = float(ehl_jax.quasi_static_phi(scene)) if scene.density is not None else None
+    lines = [
+        f"scene: m={scene.mass:.4g} kg  E*={scene.e_star:.4g} Pa  eta={scene.viscosity:.4g} Pa s  V0={scene.approach_speed:.4g} m/s"
+        + (f"  rho={scene.density:.4g} kg/m^3  nu={scene.poisson:g}" if scene.density is not None else ""),
+        f"initial design: n={float(scene.n):.5g}  k={float(scene.k):.5g} m^(n-1)",
+        f"scales: St={float(sc.stokes):.5g}  H={float(sc.height):.4g} m  L={float(sc.radius):.4g} m"
+        + (f"  phi={phi:.3g}" + (" (> 0.1: quasi-static model doubtful)" if phi > 0.1 else "") if phi is not None else ""),
+    ]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    try:
+        args = _parse_args(argv)
+    except _UsageError as exc:
+        build_parser().print_usage(sys.stderr)
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except SystemExit as exc:  # --help
+        return exc.code if isinstance(exc.code, int) else 0
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    started = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
+            if args.resume:
+                history = resume(args.out, steps=args.steps, plots=not args.no_plots)
+            else:
+                design, objective, scene, grid, config = _setup(args)
+                print(_describe(scene))
+                print(f"objective: {objective.name} (minimised); vary {', '.join(design.names)}; "
+                      f"{args.optimizer}, {args.steps} steps; grid {grid.n_cells} cells; out {args.out}")
+                history = run(design, objective, scene, args.optimizer, learning_rate=args.lr, steps=args.steps,
+                              ftol=args.ftol, gtol=args.gtol, max_retries=args.max_retries, grid=grid, config=config,
+                              out=args.out, plots=not args.no_plots)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    first, best = history.iterates[0], history.best
+    print(f"initial: J={first['objective']:.6g} n={first['params']['n']:.5g}; best: J={best['objective']:.6g} "
+          f"n={best['params']['n']:.5g} (iteration {best['iteration']}); {len(history.iterates) - 1} iterations; "
+          f"wall {time.perf_counter() - started:.1f} s")
+    print(f"wrote {history.out}/config.json, history.json, best.json" + ("" if args.no_plots else ", convergence.png, profiles.png"))
+    return 1 if history.stop_reason.startswith("step_failed") else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,174 @@
+"""Objectives of a design: the smooth physical bubble volume, the smooth contact area, and a
+weighted combination, each scaled by its value at the initial design.
+
+The objective is MINIMISED (contact-maximising shapes):
+
+    J = w_bubble * Omega / Omega_ref  -  w_area * A / A_ref
+
+Omega [m^3] is ehl_jax's "bubble_volume_physical" and A [m^2] its "contact_area_physical"
+(the area where the end gap lies below ``contact_threshold`` [m], default 1e-3 H of the initial
+scene, then fixed, so that shapes with different scales compare fairly). The references are the
+values at the initial design (so J starts at w_bubble - w_area and Adam's step size means the same
+for every scene); a zero reference (a cone has no bubble) falls back to the unit H L^2 or L^2 of
+the initial scene.
+
+Material (m, E*, eta) is the scene's; V0 too unless the design varies it. ``evaluate`` returns
+the scaled value, its gradient with respect to the scene fields ``wrt`` and the run's status;
+it goes through ``ehl_jax.value_and_grad`` (forward mode by default). The weights and the
+references are jax arrays inside one callable, so every objective shares one compiled program.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+import ehl_jax
+
+__all__ = ["Objective", "Evaluation", "bubble", "contact", "combined", "from_name", "OBJECTIVE_NAMES"]
+
+OBJECTIVE_NAMES = ("bubble", "contact", "combined")
+
+
+class _Weighted(eqx.Module):
+    """c_bubble * bubble_volume_physical + c_area * contact_area_physical (c: jax arrays)."""
+
+    coefficients: jax.Array
+
+    def __call__(self, out):
+        return self.coefficients[0] * out.bubble_volume_physical + self.coefficients[1] * out.contact_area_physical
+
+
+@dataclasses.dataclass(frozen=True)
+class Evaluation:
+    """Scaled objective, its gradient by physical scene field, the run's status and message."""
+
+    value: float
+    gradient: dict
+    status: str
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        finite = math.isfinite(self.value) and all(math.isfinite(g) for g in self.gradient.values())
+        return self.status in ("rebound", "contact") and finite
+
+
+@dataclasses.dataclass(frozen=True)
+class Objective:
+    """J = w_bubble Omega/Omega_ref - w_area A/A_ref (minimised); see the module docstring.
+
+    contact_threshold [m], bubble_ref [m^3], area_ref [m^2]: None until ``calibrate`` fills
+    them from the initial scene. mode: "forward" (default) or "reverse" differentiation.
+    """
+
+    name: str = "bubble"
+    w_bubble: float = 1.0
+    w_area: float = 0.0
+    contact_threshold: float | None = None
+    bubble_ref: float | None = None
+    area_ref: float | None = None
+    mode: str = "forward"
+
+    def __post_init__(self):
+        for field in ("w_bubble", "w_area"):
+            value = getattr(self, field)
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f"{field}={value!r}: must be a finite number")
+        if self.w_bubble == 0 and self.w_area == 0:
+            raise ValueError("weights: w_bubble and w_area are both 0; the objective would be constant")
+        if self.contact_threshold is not None and not (math.isfinite(self.contact_threshold) and self.contact_threshold > 0):
+            raise ValueError(f"contact_threshold={self.contact_threshold!r}: must be > 0 [m]")
+        if self.mode not in ("forward", "reverse"):
+            raise ValueError(f"mode={self.mode!r}: allowed are 'forward', 'reverse'")
+
+    @property
+    def calibrated(self) -> bool:
+        return self.contact_threshold is not None and self.bubble_ref is not None and self.area_ref is not None
+
+    def _coefficients(self, raw: bool = False, which: str | None = None):
+        if which == "bubble":
+            return jnp.asarray([1.0, 0.0])
+        if which == "area":
+            return jnp.asarray([0.0, 1.0])
+        return jnp.asarray([self.w_bubble / self.bubble_ref, -self.w_area / self.area_ref])
+
+    def _call(self, scene, wrt, coefficients, grid, config, model=None):
+        result = ehl_jax.value_and_grad(
+            _Weighted(coefficients),
+            scene,
+            wrt=wrt,
+            grid=grid,
+            config=config,
+            model=model,
+            contact_threshold=jnp.asarray(self.contact_threshold, jnp.float64),
+            mode=self.mode,
+        )
+        return Evaluation(float(result.value), dict(result.gradient), result.status, result.message)
+
+    def calibrate(self, scene, wrt, *, grid=None, config=None) -> "Objective":
+        """A copy with the threshold and the references set from the initial ``scene``."""
+        sc = ehl_jax.scales(scene)
+        threshold = self.contact_threshold
+        if threshold is None:
+            threshold = 1e-3 * float(sc.height)
+        obj = dataclasses.replace(self, contact_threshold=threshold)
+        refs = {}
+        for which, weight, current, unit in (
+            ("bubble", self.w_bubble, self.bubble_ref, float(sc.volume)),
+            ("area", self.w_area, self.area_ref, float(sc.radius) ** 2),
+        ):
+            if current is not None:
+                refs[which] = current
+                continue
+            if weight == 0:
+                refs[which] = unit
+                continue
+            ev = obj._call(scene, wrt, obj._coefficients(which=which), grid, config)
+            if not ev.ok:
+                raise ValueError(f"initial design: the simulation ended in {ev.status!r} ({ev.message})")
+            refs[which] = abs(ev.value) if ev.value != 0 and math.isfinite(ev.value) else unit
+        return dataclasses.replace(obj, bubble_ref=refs["bubble"], area_ref=refs["area"])
+
+    def evaluate(self, scene, wrt, *, grid=None, config=None, model=None) -> Evaluation:
+        """Scaled J of ``scene`` and dJ/d(scene fields ``wrt``)."""
+        if not self.calibrated:
+            raise ValueError("objective: call calibrate(scene, wrt) first (sets the references)")
+        return self._call(scene, wrt, self._coefficients(), grid, config, model)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Objective":
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in names})
+
+
+def bubble(**kw) -> Objective:
+    """Minimise the smooth physical bubble volume."""
+    return Objective(name="bubble", w_bubble=1.0, w_area=0.0, **kw)
+
+
+def contact(**kw) -> Objective:
+    """Maximise the smooth physical contact area."""
+    return Objective(name="contact", w_bubble=0.0, w_area=1.0, **kw)
+
+
+def combined(w_bubble: float = 1.0, w_area: float = 1.0, **kw) -> Objective:
+    """Minimise w_bubble Omega/Omega_ref - w_area A/A_ref."""
+    return Objective(name="combined", w_bubble=w_bubble, w_area=w_area, **kw)
+
+
+def from_name(name: str, w_bubble: float = 1.0, w_area: float = 1.0, **kw) -> Objective:
+    if name == "bubble":
+        return bubble(**kw)
+    if name == "contact":
+        return contact(**kw)
+    if name == "combined":
+        return combined(w_bubble, w_area, **kw)
+    raise ValueError(f"objective={name!r}: allowed are {', '.join(OBJECTIVE_NAMES)}")

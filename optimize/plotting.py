@@ -1,0 +1,62 @@
+"""Figures of a run folder (matplotlib Agg canvas, no pyplot): convergence.png and profiles.png."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+__all__ = ["plot_convergence", "plot_profiles"]
+
+
+def _save(fig: Figure, path) -> Path:
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=110)
+    return Path(path)
+
+
+def plot_convergence(history, path) -> Path:
+    """Objective, gradient norm and n against the iteration (rejected trials marked)."""
+    its = [it for it in history.iterates if it["status"] != "step_failed"]
+    x = [it["iteration"] for it in its]
+    fig = Figure(figsize=(10, 3.2), layout="constrained")
+    ax1, ax2, ax3 = fig.subplots(1, 3)
+    ax1.plot(x, [it["objective"] for it in its], "o-")
+    rej = history.rejected
+    for r in rej:
+        if r["objective"] is not None and math.isfinite(r["objective"]):
+            ax1.plot(r["iteration"], r["objective"], "rx")
+    ax1.set(xlabel="iteration", ylabel="J (scaled)", title="objective")
+    ax2.semilogy(x, [max(it["gradient_norm"], 1e-300) for it in its], "o-")
+    ax2.set(xlabel="iteration", ylabel="|dJ/dtheta|", title="gradient norm")
+    for name, style in (("n", "o-"),):
+        ax3.plot(x, [it["params"][name] for it in its], style, label=name)
+    for r in rej:
+        ax3.plot(r["iteration"], r["params"]["n"], "rx")
+    ax3.set(xlabel="iteration", ylabel="n", title="exponent n (x: rejected trials)")
+    return _save(fig, path)
+
+
+def plot_profiles(runs: dict, design, path) -> Path:
+    """Tip profiles f(r), end gaps and end pressures (SI) of the runs {label: (params, result)}."""
+    fig = Figure(figsize=(11, 3.4), layout="constrained")
+    ax1, ax2, ax3 = fig.subplots(1, 3)
+    r_show = max(float(res.scales.radius) * 1.5 for _, res in runs.values())
+    r = np.linspace(0.0, r_show, 400)
+    for label, (p, res) in runs.items():
+        text = f"{label}: n={p['n']:.3g}, {res.status}"
+        ax1.plot(r * 1e3, design.profile(p, r) * 1e6, label=text)
+        sc = res.scales
+        rr = res.r * float(sc.radius) * 1e3
+        keep = rr <= r_show * 1e3
+        ax2.plot(rr[keep], res.h[keep] * float(sc.height) * 1e6, label=text)
+        ax3.plot(rr[keep], res.p[keep] * float(sc.pressure) * 1e-3, label=text)
+    ax1.set(xlabel="r [mm]", ylabel="f(r) [um]", title="tip profile")
+    ax2.set(xlabel="r [mm]", ylabel="h [um]", title="end gap (rebound onset)")
+    ax3.set(xlabel="r [mm]", ylabel="p [kPa]", title="end pressure")
+    for ax in (ax1, ax2, ax3):
+        ax.legend(fontsize=7)
+    return _save(fig, path)

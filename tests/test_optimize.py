@@ -1,0 +1,152 @@
+"""The optimize package: the loop lowers the objective, keeps the bounds, rejects failing
+steps, resumes a run folder; the CLI runs and refuses bad input."""
+
+import contextlib
+import io
+import json
+import math
+
+import pytest
+
+import optimize
+from optimize.cli import main
+from optimize.objectives import Evaluation
+
+R = 7.1e-3
+GRID, CONFIG = optimize.numerics(48)
+DESIGN = optimize.PowerLawDesign(vary=("n",), normalise=R)
+
+
+def _run(steps, out=None, objective=None, plots=False):
+    return optimize.run(DESIGN, objective or optimize.bubble(), optimize.default_scene(n=4.0), "adam", steps=steps,
+                        grid=GRID, config=CONFIG, out=out, plots=plots, log=None)
+
+
+def test_loop_lowers_objective_and_keeps_bounds(tmp_path):
+    history = _run(3, out=tmp_path / "run", plots=True)
+    assert len(history.iterates) == 4
+    assert history.objectives[-1] < history.objectives[0] == pytest.approx(1.0)
+    for it in history.iterates:
+        p = it["params"]
+        assert 1.0 <= p["n"] <= 16.0 and p["k"] > 0 and p["approach_speed"] > 0
+        assert p["k"] == pytest.approx(optimize.normalised_k(p["n"], R), rel=1e-12)
+        assert it["status"] in ("rebound", "contact")
+    saved = json.loads((tmp_path / "run" / "history.json").read_text())
+    assert [it["objective"] for it in saved] == pytest.approx(history.objectives)
+    assert set(saved[0]) >= {"objective", "params", "status"}
+    for name in ("config.json", "best.json", "convergence.png", "profiles.png"):
+        assert (tmp_path / "run" / name).exists()
+
+
+def test_design_bounds_and_chain():
+    import jax.numpy as jnp
+
+    scene = optimize.default_scene(n=4.0)
+    for z in (-50.0, 0.0, 50.0):
+        p = DESIGN.to_physical({"n": jnp.asarray(z)}, scene)
+        assert 1.0 <= float(p["n"]) <= 16.0
+    theta = DESIGN.initial(scene)
+    assert float(DESIGN.to_physical(theta, scene)["n"]) == pytest.approx(4.0)
+    # dJ/dz for J = k: dk/dn dn/dz, checked by a central difference
+    g = DESIGN.chain(theta, scene, {"k": 1.0})["n"]
+    h = 1e-6
+    fd = (float(DESIGN.to_physical({"n": theta["n"] + h}, scene)["k"]) - float(DESIGN.to_physical({"n": theta["n"] - h}, scene)["k"])) / (2 * h)
+    assert float(g) == pytest.approx(fd, rel=1e-6)
+    with pytest.raises(ValueError, match="normalise"):
+        optimize.PowerLawDesign(vary=("n", "k"), normalise=R)
+
+
+class _FailOnce:
+    """Wraps an Objective; the evaluation number ``fail_at`` reports a failed simulation."""
+
+    def __init__(self, inner, fail_at):
+        self.inner, self.fail_at, self.calls = inner, fail_at, 0
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def calibrate(self, *a, **kw):
+        self.inner = self.inner.calibrate(*a, **kw)
+        return self
+
+    def evaluate(self, *a, **kw):
+        self.calls += 1
+        if self.calls == self.fail_at:
+            return Evaluation(float("nan"), {}, "failed", "injected failure")
+        return self.inner.evaluate(*a, **kw)
+
+
+def test_failing_step_is_rejected_and_halved():
+    objective = _FailOnce(optimize.bubble(), fail_at=2)  # call 1: the initial point; 2: the first trial
+    history = _run(2, objective=objective)
+    assert len(history.iterates) == 3
+    first = history.iterates[1]
+    assert first["status"] in ("rebound", "contact") and first["step_scale"] == 0.5
+    assert len(first["rejected"]) == 1 and first["rejected"][0]["status"] == "failed"
+    assert history.rejected[0]["iteration"] == 1
+    assert history.objectives[-1] < history.objectives[0]
+
+
+def test_every_trial_failing_stops_cleanly():
+    class AlwaysFail(_FailOnce):
+        def evaluate(self, *a, **kw):
+            self.calls += 1
+            if self.calls >= 2:
+                return Evaluation(float("nan"), {}, "max_steps", "injected")
+            return self.inner.evaluate(*a, **kw)
+
+    history = optimize.run(DESIGN, AlwaysFail(optimize.bubble(), 0), optimize.default_scene(n=4.0), steps=3,
+                           max_retries=2, grid=GRID, config=CONFIG, plots=False, log=None)
+    assert history.stop_reason.startswith("step_failed")
+    assert len(history.iterates[-1]["rejected"]) == 3
+    assert history.best["iteration"] == 0
+
+
+def test_resume_continues_history(tmp_path):
+    out = tmp_path / "run"
+    _run(2, out=out)
+    history = optimize.resume(out, steps=1, plots=False, log=None)
+    assert [it["iteration"] for it in history.iterates] == [0, 1, 2, 3]
+    assert len(json.loads((out / "history.json").read_text())) == 4
+    straight = _run(3)
+    # the optimiser state travelled: the resumed iterate is the uninterrupted one
+    assert history.iterates[3]["params"]["n"] == pytest.approx(straight.iterates[3]["params"]["n"], rel=1e-9)
+    with pytest.raises(ValueError, match="previous run"):
+        _run(1, out=out)
+
+
+def _cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_cli_runs_and_config(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('objective = "bubble"\nvary = ["n"]\nn = 4.0\ngrid = 48\nsteps = 1\nno_plots = true\n')
+    code, out, err = _cli(["--config", str(cfg), "--out", str(tmp_path / "cli")])
+    assert code == 0, err
+    assert "St=" in out and "phi=" in out and "iter   1" in out
+    history = json.loads((tmp_path / "cli" / "history.json").read_text())
+    assert len(history) == 2 and history[0]["params"]["n"] == pytest.approx(4.0)
+    code, out, err = _cli(["--resume", "--out", str(tmp_path / "cli"), "--steps", "1", "--no-plots"])
+    assert code == 0, err
+    assert len(json.loads((tmp_path / "cli" / "history.json").read_text())) == 3
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--objective", "volume"], "invalid choice"),
+        (["--vary", "q"], "vary"),
+        (["--n", "20"], "--n"),
+        (["--eta", "-1"], "--eta"),
+        (["--normalise", "R=abc"], "must be a number"),
+        (["--config", "/nonexistent.json"], "--config"),
+    ],
+)
+def test_cli_bad_input(argv, message, tmp_path):
+    code, _, err = _cli(argv + ["--out", str(tmp_path / "x"), "--steps", "0"])
+    assert code == 2 and "error:" in err and message in err
+    assert not math.isnan(0.0)
