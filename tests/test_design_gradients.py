@@ -130,3 +130,17 @@ def test_bad_gradient_arguments():
         value_and_grad_dimensionless("bubble_volume", 3.0, 1000.0, wrt=("k",))
     with pytest.raises(ValueError, match="mode="):
         value_and_grad_dimensionless("bubble_volume", 3.0, 1000.0, grid=ehl_jax.GridConfig(n_cells=32), mode="sideways")
+
+
+@pytest.mark.slow
+def test_smooth_gradient_has_no_jumps_as_the_rim_moves():
+    # benchmarks/gradient_sweep.py: on the default grid (built at n = 3), the smooth derivative's
+    # relative second difference over steps of 0.05 in n stays below 5.5 % in the bubble
+    # regime (the exact volume's reaches 20 %); bound it here at 8 % on the worst stretch
+    model = ehl_jax.discretise(ehl_jax.GridConfig(), 3.0, 1000.0)
+    ns = np.arange(3.0, 3.451, 0.05)
+    smooth = np.array([value_and_grad_dimensionless("bubble_volume", n, 1000.0, wrt=("n",), model=model).gradient["n"] for n in ns])
+    exact = np.array([value_and_grad_dimensionless("bubble_volume_exact", n, 1000.0, wrt=("n",), model=model).gradient["n"] for n in ns])
+    second = lambda d: np.abs(d[2:] - 2 * d[1:-1] + d[:-2]) / np.abs(d[1:-1])  # noqa: E731
+    assert np.max(second(smooth)) < 0.08
+    assert np.max(second(smooth)) < np.max(second(exact))
