@@ -49,7 +49,7 @@ def test_dimensionless_gradient_matches_central_differences(dimensionless_fd):
     data = _strict_json(out_dir / "gradient.json")
     assert REQUIRED_KEYS | {"fd", "rel_diff"} <= set(data)
     assert data["status"] == "rebound" and data["ok"] is True
-    assert data["objective"] == "bubble_volume" and data["mode"] == "reverse"
+    assert data["objective"] == "bubble_volume" and data["mode"] == "forward"
     assert data["point"] == {"n": 3.0, "stokes": 1000.0}
     assert set(data["gradient"]) == set(data["fd"]) == set(data["rel_diff"]) == {"n", "stokes"}
     assert data["value"] > 0
