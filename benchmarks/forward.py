@@ -31,58 +31,23 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
-import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository root
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/ (radau_baseline)
 
-import diffrax  # noqa: E402
 import jax  # noqa: E402
-import scipy  # noqa: E402
 
 import ehl_jax  # noqa: E402
+from _machine import machine_info  # noqa: E402
 from radau_baseline import check_against_ehl_jax, problem_from_ehl_jax, solve_radau  # noqa: E402
 
 SOLVERS = ("kvaerno5", "kvaerno3", "implicit_euler")
 FULL_CELLS = (100, 200, 400, 800)
 QUICK_CELLS = (64, 128)
-
-
-def _git_commit() -> str | None:
-    import subprocess
-
-    try:
-        root = Path(__file__).resolve().parents[1]
-        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "ehl_jax"], capture_output=True, text=True, timeout=10)
-        return out.stdout.strip() + ("+dirty(ehl_jax)" if dirty.stdout.strip() else "") if out.returncode == 0 else None
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-def machine_info() -> dict:
-    return {
-        "git_commit": _git_commit(),
-        "platform": platform.platform(),
-        "processor": platform.processor() or platform.machine(),
-        "cpu_count": os.cpu_count(),
-        "affinity_cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "python": platform.python_version(),
-        "jax": jax.__version__,
-        "jax_backend": jax.default_backend(),
-        "jax_devices": [str(d) for d in jax.devices()],
-        "diffrax": diffrax.__version__,
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "ehl_jax": ehl_jax.__version__,
-        "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
-        "load_average_at_start": os.getloadavg() if hasattr(os, "getloadavg") else None,
-    }
 
 
 def _timed(fn):

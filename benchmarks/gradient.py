@@ -42,7 +42,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
-import platform  # noqa: E402
 import resource  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -52,12 +51,11 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository root
 
-import diffrax  # noqa: E402
-import equinox as eqx  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 import ehl_jax  # noqa: E402
+from _machine import machine_info  # noqa: E402
 from ehl_jax import gradients  # noqa: E402
 
 SCENE_BASE = dict(n=3.0, approach_speed=0.05, mass=1.7e-3, e_star=1.4e6, viscosity=1.81e-5)
@@ -66,38 +64,6 @@ WRT_PHYSICAL = ("n", "k", "approach_speed")
 WRT_DIMENSIONLESS = ("n", "stokes")
 TARGET_RATIO = 4.0
 TARGET_COMPILE_S = 60.0
-
-
-def _git_commit() -> str | None:
-    import subprocess
-
-    try:
-        root = Path(__file__).resolve().parents[1]
-        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "ehl_jax"], capture_output=True, text=True, timeout=10)
-        return out.stdout.strip() + ("+dirty(ehl_jax)" if dirty.stdout.strip() else "") if out.returncode == 0 else None
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-def machine_info() -> dict:
-    return {
-        "git_commit": _git_commit(),
-        "platform": platform.platform(),
-        "processor": platform.processor() or platform.machine(),
-        "cpu_count": os.cpu_count(),
-        "affinity_cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "python": platform.python_version(),
-        "jax": jax.__version__,
-        "jax_backend": jax.default_backend(),
-        "jax_devices": [str(d) for d in jax.devices()],
-        "diffrax": diffrax.__version__,
-        "equinox": eqx.__version__,
-        "numpy": np.__version__,
-        "ehl_jax": ehl_jax.__version__,
-        "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
-        "load_average_at_start": os.getloadavg() if hasattr(os, "getloadavg") else None,
-    }
 
 
 def _finite_or_none(x):
@@ -177,6 +143,7 @@ def memory_physical(scene, grid, objective, wrt, mode) -> dict:
     Uses the module's internals (_scene_value_and_grad, _config_for, _resolve): if they change,
     the memory is reported as an error and the timings stand."""
     try:
+        scene = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=jnp.float64), scene)  # as value_and_grad does
         stokes = float(ehl_jax.scales(scene).stokes)
         model = ehl_jax.discretise(grid, float(scene.n), stokes)
         params = {k: jnp.asarray(getattr(scene, k), dtype=jnp.float64) for k in wrt}

@@ -37,9 +37,9 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import inspect  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
-import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -48,11 +48,9 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository root
 
-import diffrax  # noqa: E402
-import equinox as eqx  # noqa: E402
-import jax  # noqa: E402
 
 import ehl_jax  # noqa: E402
+from _machine import machine_info  # noqa: E402
 from ehl_jax import gradients  # noqa: E402
 from ehl_jax.discretise import dry_rim_radius  # noqa: E402
 
@@ -60,37 +58,6 @@ STOKES = 1000.0
 N_MODEL = 3.0
 N_RANGE = (1.5, 6.0)
 OBJECTIVES = {"smooth": "bubble_volume", "exact": "bubble_volume_exact"}
-
-
-def _git_commit() -> str | None:
-    import subprocess
-
-    try:
-        root = Path(__file__).resolve().parents[1]
-        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "ehl_jax"], capture_output=True, text=True, timeout=10)
-        return out.stdout.strip() + ("+dirty(ehl_jax)" if dirty.stdout.strip() else "") if out.returncode == 0 else None
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-def machine_info() -> dict:
-    return {
-        "git_commit": _git_commit(),
-        "platform": platform.platform(),
-        "processor": platform.processor() or platform.machine(),
-        "cpu_count": os.cpu_count(),
-        "affinity_cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "python": platform.python_version(),
-        "jax": jax.__version__,
-        "jax_backend": jax.default_backend(),
-        "diffrax": diffrax.__version__,
-        "equinox": eqx.__version__,
-        "numpy": np.__version__,
-        "ehl_jax": ehl_jax.__version__,
-        "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
-        "load_average_at_start": os.getloadavg() if hasattr(os, "getloadavg") else None,
-    }
 
 
 def _none_if_nan(x):
@@ -333,7 +300,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results"), help="output folder")
     parser.add_argument("--points", type=int, default=None, help="number of n values in [1.5, 6] (full 91, quick 7)")
     parser.add_argument("--cells", type=int, default=None, help="grid size (full: the default GridConfig, 200; quick 48)")
-    parser.add_argument("--mode", choices=("reverse", "forward"), default="reverse")
+    parser.add_argument("--mode", choices=("reverse", "forward"), default=None,
+                        help="AD mode (default: value_and_grad_dimensionless's own default)")
     parser.add_argument("--from-json", type=Path, default=None,
                         help="redo the analysis and the plot from the rows of a saved gradient_sweep.json (no runs)")
     args = parser.parse_args(argv)
@@ -350,6 +318,8 @@ def main(argv=None) -> int:
         print(f"\nre-analysed {args.from_json} -> {args.out / 'gradient_sweep.json'} and {args.out / 'gradient_sweep.png'}")
         return 0
 
+    if args.mode is None:
+        args.mode = inspect.signature(gradients.value_and_grad_dimensionless).parameters["mode"].default
     points = args.points or (7 if args.quick else 91)
     grid = ehl_jax.GridConfig(n_cells=args.cells) if args.cells else (ehl_jax.GridConfig(n_cells=48) if args.quick else ehl_jax.GridConfig())
     ns = np.round(np.linspace(*N_RANGE, points), 12)

@@ -6,7 +6,6 @@ import math
 import warnings
 
 import diffrax as dfx
-import jax.numpy as jnp
 
 from .discretise import GridConfig, discretise
 from .dynamics import Discretisation

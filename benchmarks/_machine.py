@@ -1,0 +1,48 @@
+"""Machine and version information written beside every benchmark's numbers."""
+
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+from pathlib import Path
+
+import diffrax
+import equinox as eqx
+import jax
+import numpy as np
+import scipy
+
+import ehl_jax
+
+
+def git_commit() -> str | None:
+    """HEAD of the checkout, marked dirty when ehl_jax/ has uncommitted changes."""
+    try:
+        root = Path(__file__).resolve().parents[1]
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "ehl_jax"], capture_output=True, text=True, timeout=10)
+        return out.stdout.strip() + ("+dirty(ehl_jax)" if dirty.stdout.strip() else "") if out.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def machine_info() -> dict:
+    return {
+        "git_commit": git_commit(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "affinity_cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        "python": platform.python_version(),
+        "jax": jax.__version__,
+        "jax_backend": jax.default_backend(),
+        "jax_devices": [str(d) for d in jax.devices()],
+        "diffrax": diffrax.__version__,
+        "equinox": eqx.__version__,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "ehl_jax": ehl_jax.__version__,
+        "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
+        "load_average_at_start": os.getloadavg() if hasattr(os, "getloadavg") else None,
+    }
