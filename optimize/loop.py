@@ -163,6 +163,8 @@ def _best(iterates: list) -> dict:
 
 
 def _at_bound(design: PowerLawDesign, params: dict) -> str:
+    if hasattr(design, "at_bound"):  # optimize.family.TwoPowerDesign
+        return design.at_bound(params)
     lo, hi = design.n_bounds
     if "n" in design.names:
         if params["n"] - lo < 1e-3 * (hi - lo):
@@ -255,7 +257,7 @@ def _config_dict(design, objective, scene, opt_name, lr, grid, config, settings)
     return {
         "design": design.to_dict(),
         "objective": objective.to_dict(),
-        "scene": scene_to_dict(scene),
+        "scene": scene_to_dict(getattr(scene, "base", scene)),
         "optimizer": {"name": opt_name, "learning_rate": lr},
         "numerics": {"n_cells": grid.n_cells, "clustered": grid.clustered, "rtol": config.rtol, "atol": config.atol},
         "settings": settings,
@@ -341,7 +343,12 @@ def resume(out, steps: int = 10, *, plots: bool = True, log: Callable[[str], Non
     iterates = [it for it in iterates if it["status"] != "step_failed"] or iterates
     for it in iterates:  # JSON null -> NaN
         it["objective"] = float("nan") if it["objective"] is None else it["objective"]
-    design = PowerLawDesign.from_dict(cfg["design"])
+    if cfg["design"].get("family") == "two_power":
+        from .family import TwoPowerDesign
+
+        design = TwoPowerDesign.from_dict(cfg["design"])
+    else:
+        design = PowerLawDesign.from_dict(cfg["design"])
     objective = Objective.from_dict(cfg["objective"])
     scene = ehl_jax.Scene(**cfg["scene"])
     num = cfg["numerics"]
@@ -371,7 +378,11 @@ def _finish(history: History, design, scene, grid, config, plots: bool, log) -> 
     _write_json(history.out / "summary.json", {"stop_reason": history.stop_reason, "wall_s": history.wall_s,
                                                "iterations": len(history.iterates) - 1, "best": history.best,
                                                "initial": history.iterates[0]})
-    if plots:
+    if plots and hasattr(design, "at_bound"):  # the family: convergence only (profiles.png simulates power laws)
+        from .plotting import plot_convergence
+
+        plot_convergence(history, history.out / "convergence.png")
+    elif plots:
         from .plotting import plot_convergence, plot_profiles
 
         plot_convergence(history, history.out / "convergence.png")

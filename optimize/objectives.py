@@ -98,6 +98,10 @@ class Objective:
         return jnp.asarray([self.w_bubble / self.bubble_ref, -self.w_area / self.area_ref])
 
     def _call(self, scene, wrt, coefficients, grid, config, model=None):
+        if hasattr(scene, "value_and_grad"):  # a design-specific scene (optimize.family.FamilyScene)
+            result = scene.value_and_grad(_Weighted(coefficients), wrt, grid=grid, config=config, model=model,
+                                          contact_threshold=self.contact_threshold, mode=self.mode)
+            return Evaluation(float(result.value), dict(result.gradient), result.status, result.message)
         result = ehl_jax.value_and_grad(
             _Weighted(coefficients),
             scene,
@@ -112,7 +116,7 @@ class Objective:
 
     def calibrate(self, scene, wrt, *, grid=None, config=None) -> "Objective":
         """A copy with the threshold and the references set from the initial ``scene``."""
-        sc = ehl_jax.scales(scene)
+        sc = ehl_jax.scales(getattr(scene, "reference", scene))  # a FamilyScene: its reference power law
         threshold = self.contact_threshold
         if threshold is None:
             threshold = 1e-3 * float(sc.height)
