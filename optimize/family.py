@@ -1,0 +1,255 @@
+"""A richer axisymmetric shape family: two power laws through the paper's pass-through point.
+
+    f(r) = a1 r^n1 + a2 r^n2        (SI, n1 < n2, a1, a2 >= 0)
+
+with f(R/sqrt(5)) = R/10 (physics.md section 7). The constraint eliminates a2; a1 is kept in
+[0, a1_max], a1_max = (R/10) / r0^n1 (r0 = R/sqrt(5), the a1 at which a2 = 0), by a sigmoid.
+Written with the share s = a1 / a1_max in [0, 1] of the pass-through height carried by r^n1:
+
+    f(r) = (R/10) [ s (r/r0)^n1 + (1 - s) (r/r0)^n2 ]
+
+Unconstrained variables theta = (z1, z2, zs):
+
+    n1 = n_min + (n_max - n_min) sigmoid(z1)
+    n2 = n1 + (n_max - n1) sigmoid(z2)          (so n_min <= n1 < n2 < n_max)
+    s  = sigmoid(zs)
+
+Tip-sharpness bound: n1 >= n_min (default 1.5), a bound on the smallest exponent. Near the axis
+the lowest power dominates, f ~ a1 r^n1 (or a2 r^n2 with n2 > n1 if s = 0), so the tip is locally
+a power law of exponent >= n_min: the slope at r = 0 vanishes (no cone, no needle), and the bound
+is the same one a single power law obeys with n >= n_min, so "best single power law at the bound"
+and "family optimum at the bound" compare shapes of the same tip class. (A bound on the curvature
+at r = 0 would exclude every n1 < 2 and one on the slope is met by every n1 > 1: neither limits
+how sharp the tip gets for 1 < n1 < 2.)
+
+Simulation: the dry-contact scales (H, L, St) are those of the reference power law through the
+same pass-through point with the share-weighted exponent n_ref = s n1 + (1 - s) n2
+(k_ref = 5^(1 - n_ref/2) R^(n_ref - 1)), traced (as ehl_jax.value_and_grad traces its scales); the
+dimensionless profile is f(rho L)/H on the cells and at R_out; the grid is
+ehl_jax.discretise(grid_config, n_ref, St) at the primal values (clustered at the reference's dry
+rim). n_ref rather than n1: at s = 0 the family is exactly the power law n2 and so is its grid
+(with the reference n1 = 1.5 a parabola's rim falls off the clustered cells: at 48 cells its bubble
+came out 2.8x too large with a spurious contact). The loop's log line shows n = n_ref, k = k_ref. ehl_jax.solve runs the Forcing directly; the outputs are ehl_jax's
+DesignOutputs, so optimize's objectives apply unchanged.
+
+Loop adapter: ``TwoPowerDesign.scene`` returns a ``FamilyScene`` (the base scene plus the family's
+parameters); optimize.objectives evaluates such a scene through its ``value_and_grad`` method.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+import ehl_jax
+from ehl_jax.dynamics import Forcing, gap, split_state
+from ehl_jax.gradients import (
+    DEFAULT_CONTACT_THRESHOLD,
+    DesignOutputs,
+    _config_for,
+    _differentiate,
+    _package,
+    _resolve,
+)
+from ehl_jax.observables import bubble_volume, dimple_depth
+from ehl_jax.scales import scales
+from ehl_jax.smooth import Smoothing, smooth_bubble_volume, smooth_contact_area, soft_min
+from ehl_jax.solve import solve
+
+from .design import normalised_k
+
+__all__ = ["TwoPowerDesign", "FamilyScene", "FAMILY_NAMES", "family_profile", "value_and_grad_family", "reference_scene"]
+
+FAMILY_NAMES = ("n1", "n2", "s")
+_MARGIN = 1e-6
+
+
+def family_profile(r, n1, n2, s, radius):
+    """f(r) [m] = (R/10) [s (r/r0)^n1 + (1-s) (r/r0)^n2], r0 = R/sqrt(5); jax or numpy."""
+    r0 = radius / math.sqrt(5.0)
+    x = r / r0
+    return 0.1 * radius * (s * x**n1 + (1.0 - s) * x**n2)
+
+
+def amplitudes(n1, n2, s, radius):
+    """(a1, a2) in SI [m^(1-n)] of the share s."""
+    r0 = radius / math.sqrt(5.0)
+    return s * 0.1 * radius / r0**n1, (1.0 - s) * 0.1 * radius / r0**n2
+
+
+def reference_exponent(n1, n2, s):
+    """n_ref = s n1 + (1 - s) n2: the exponent of the reference power law (scales and grid)."""
+    return s * n1 + (1.0 - s) * n2
+
+
+def reference_scene(base, n1, radius):
+    """The power-law scene r^n1/(2 k_ref) through the same pass-through point (its scales are used)."""
+    return eqx.tree_at(lambda sc: (sc.n, sc.k), base, (n1, normalised_k(n1, radius)))
+
+
+@eqx.filter_jit
+def _family_value_and_grad(objective, params, fixed, base, radius, model, config, smoothing, threshold_m, mode):
+    def fn(p):
+        v = {**fixed, **p}
+        n1, n2, s = v["n1"], v["n2"], v["s"]
+        sc = scales(reference_scene(base, reference_exponent(n1, n2, s), radius))
+        height, length = sc.height, sc.radius
+
+        def profile(rho):
+            return family_profile(rho * length, n1, n2, s, radius) / height
+
+        forcing = Forcing(sc.stokes, profile(model.grid.centres), profile(model.grid.faces[-1]))
+        trajectory = solve(forcing, model, config)
+        state = split_state(trajectory.end_state)
+        h = gap(state, forcing)
+        volume = smooth_bubble_volume(model.grid, h, smoothing)
+        threshold = DEFAULT_CONTACT_THRESHOLD if threshold_m is None else threshold_m / height
+        area = smooth_contact_area(model.grid, h, threshold)
+        out = DesignOutputs(
+            bubble_volume=volume,
+            bubble_volume_exact=bubble_volume(model, h),
+            bubble_volume_physical=volume * sc.volume,
+            contact_area=area,
+            contact_area_physical=area * length**2,
+            dimple_depth=dimple_depth(h),
+            h_min=soft_min(model.grid, h, smoothing)[0],
+            t_end=trajectory.t_end,
+            u_center=state.displacement[0],
+        )
+        return objective(out), trajectory.status
+
+    return _differentiate(fn, params, mode)
+
+
+def discretise_family(base, n1, radius, grid=None):
+    """Grid and kernel of the reference power law (exponent n1, primal values)."""
+    n1 = ehl_jax.api.check_exponent(float(n1))
+    base = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float64), base)
+    stokes = float(scales(reference_scene(base, n1, radius)).stokes)
+    return ehl_jax.discretise(grid or ehl_jax.GridConfig(), n1, stokes)
+
+
+def value_and_grad_family(objective, base, params: dict, radius: float, wrt=FAMILY_NAMES, *, config=None, grid=None,
+                          model=None, smoothing: Smoothing = Smoothing(), contact_threshold=None, mode: str = "forward"):
+    """Objective of the family scene (base's m, E*, eta, V0; params n1, n2, s) and its gradient in ``wrt``.
+
+    Same conventions as ehl_jax.value_and_grad: objective a DesignOutputs name or callable;
+    model a prebuilt discretisation (to keep the grid fixed, e.g. for finite differences);
+    failed runs give NaN with their status.
+    """
+    wrt = (wrt,) if isinstance(wrt, str) else tuple(wrt)
+    if not wrt or any(w not in FAMILY_NAMES for w in wrt):
+        raise ValueError(f"wrt={wrt!r}: allowed are {', '.join(FAMILY_NAMES)}")
+    values = {k: float(params[k]) for k in FAMILY_NAMES}
+    if not (1.0 <= values["n1"] <= values["n2"] <= 16.0) or not (0.0 <= values["s"] <= 1.0):
+        raise ValueError(f"params={values!r}: need 1 <= n1 <= n2 <= 16 and 0 <= s <= 1")
+    model = model or discretise_family(base, reference_exponent(values["n1"], values["n2"], values["s"]), radius, grid)
+    base = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float64), base)
+    p = {k: jnp.asarray(values[k], jnp.float64) for k in wrt}
+    fixed = {k: jnp.asarray(values[k], jnp.float64) for k in FAMILY_NAMES if k not in wrt}
+    threshold = None if contact_threshold is None else jnp.asarray(contact_threshold, jnp.float64)
+    value, grads, status = _family_value_and_grad(_resolve(objective), p, fixed, base, jnp.asarray(radius, jnp.float64),
+                                                  model, _config_for(mode, config), smoothing, threshold, mode)
+    return _package(value, grads, status)
+
+
+class FamilyScene(eqx.Module):
+    """A scene of the family: the base ehl_jax.Scene (material, V0) and (n1, n2, s) at radius R."""
+
+    base: ehl_jax.Scene
+    n1: float
+    n2: float
+    s: float
+    radius: float
+
+    @property
+    def reference(self) -> ehl_jax.Scene:
+        """The reference power-law scene (its scales: the objectives' units and threshold)."""
+        return reference_scene(self.base, reference_exponent(self.n1, self.n2, self.s), self.radius)
+
+    def value_and_grad(self, objective, wrt, *, grid=None, config=None, model=None, contact_threshold=None, mode="forward"):
+        return value_and_grad_family(objective, self.base, {"n1": self.n1, "n2": self.n2, "s": self.s}, self.radius, wrt,
+                                     config=config, grid=grid, model=model, contact_threshold=contact_threshold, mode=mode)
+
+
+class TwoPowerDesign(eqx.Module):
+    """f(r) = a1 r^n1 + a2 r^n2 through z = R/10 at r = R/sqrt(5); n_min <= n1 < n2 < n_max; see the module docstring.
+
+    radius: R [m]. n_min: the tip-sharpness bound (default 1.5). Initial values: ``start``
+    (n1, n2, s) (default n1 = n_min, n2 = 4, s = 0.5), pulled inside the bounds by a hair.
+    """
+
+    radius: float = eqx.field(static=True)
+    n_min: float = eqx.field(static=True, default=1.5)
+    n_max: float = eqx.field(static=True, default=16.0)
+    start: tuple[float, float, float] | None = eqx.field(static=True, default=None)
+
+    def __check_init__(self):
+        if not (isinstance(self.radius, (int, float)) and math.isfinite(self.radius) and self.radius > 0):
+            raise ValueError(f"radius={self.radius!r}: must be a positive number [m]")
+        if not (1.0 <= self.n_min < self.n_max <= 16.0):
+            raise ValueError(f"n_min={self.n_min!r}, n_max={self.n_max!r}: need 1 <= n_min < n_max <= 16")
+
+    names = FAMILY_NAMES
+
+    @property
+    def n_bounds(self):
+        return (self.n_min, self.n_max)
+
+    def wrt(self):
+        return FAMILY_NAMES
+
+    def to_physical(self, theta: dict, scene=None) -> dict:
+        lo, hi = self.n_min, self.n_max
+        n1 = lo + (hi - lo) * jax.nn.sigmoid(theta["n1"])
+        n2 = n1 + (hi - n1) * jax.nn.sigmoid(theta["n2"])
+        s = jax.nn.sigmoid(theta["s"])
+        a1, a2 = amplitudes(n1, n2, s, self.radius)
+        # n, k, approach_speed: the reference power law (the loop's log line and plots read them)
+        v = jnp.asarray(getattr(scene, "base", scene).approach_speed if scene is not None else jnp.nan, jnp.float64)
+        n_ref = reference_exponent(n1, n2, s)
+        return {"n1": n1, "n2": n2, "s": s, "a1": a1, "a2": a2, "n": n_ref, "k": normalised_k(n_ref, self.radius),
+                "approach_speed": v}
+
+    def initial(self, scene=None) -> dict:
+        n1, n2, s = self.start if self.start is not None else (self.n_min, 4.0, 0.5)
+        logit = lambda q: math.log(q / (1.0 - q))  # noqa: E731
+        clip = lambda q: min(max(q, _MARGIN), 1.0 - _MARGIN)  # noqa: E731
+        q1 = clip((n1 - self.n_min) / (self.n_max - self.n_min))
+        n1 = self.n_min + (self.n_max - self.n_min) * q1
+        q2 = clip((n2 - n1) / (self.n_max - n1))
+        return {k: jnp.asarray(v, jnp.float64) for k, v in (("n1", logit(q1)), ("n2", logit(q2)), ("s", logit(clip(s))))}
+
+    def scene(self, theta: dict, scene) -> FamilyScene:
+        base = getattr(scene, "base", scene)
+        p = {k: float(v) for k, v in self.to_physical(theta, base).items()}
+        return FamilyScene(base, p["n1"], p["n2"], p["s"], float(self.radius))
+
+    def chain(self, theta: dict, scene, physical_grad: dict) -> dict:
+        _, vjp = jax.vjp(lambda t: {k: v for k, v in self.to_physical(t, scene).items() if k in FAMILY_NAMES}, theta)
+        (grad,) = vjp({k: jnp.asarray(physical_grad.get(k, 0.0), jnp.float64) for k in FAMILY_NAMES})
+        return grad
+
+    def at_bound(self, params: dict) -> str:
+        width = self.n_max - self.n_min
+        if params["n1"] - self.n_min < 1e-3 * width:
+            return f"; n1 at the tip-sharpness bound {self.n_min:g}"
+        if self.n_max - params["n2"] < 1e-3 * width:
+            return f"; n2 at its upper bound {self.n_max:g}"
+        return ""
+
+    def profile(self, physical: dict, r):
+        return family_profile(r, physical["n1"], physical["n2"], physical["s"], self.radius)
+
+    def to_dict(self) -> dict:
+        return {"family": "two_power", "radius": self.radius, "n_min": self.n_min, "n_max": self.n_max,
+                "start": None if self.start is None else list(self.start)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "TwoPowerDesign":
+        start = data.get("start")
+        return cls(radius=data["radius"], n_min=data.get("n_min", 1.5), n_max=data.get("n_max", 16.0),
+                   start=None if start is None else tuple(start))
