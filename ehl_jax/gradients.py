@@ -8,7 +8,7 @@ kernel are built from the primal values outside the traced graph.
 Forward mode (``ForwardMode`` + jacfwd, the default) and reverse mode
 (``RecursiveCheckpointAdjoint``) are both available. The default follows
 benchmarks/gradient.py: for the three design parameters at n = 3, St = 1000, value and
-gradient cost about 3x the forward run in forward mode and 6.6x in reverse mode. A failed run
+gradient cost about 3.2x the forward run in forward mode and 6.1x in reverse mode. A failed run
 gives NaN value and gradient with its status beside them.
 """
 
