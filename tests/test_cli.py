@@ -1,8 +1,5 @@
 """The `ehl-jax simulate` command, run in-process through cli.main, and ehl_jax.io."""
 
-import contextlib
-import io
-import json
 import math
 
 import equinox as eqx
@@ -10,6 +7,7 @@ import numpy as np
 import pytest
 
 import ehl_jax
+from cli_helpers import SCENE, SCENE_FLAGS, run_cli, strict_json
 from ehl_jax.cli import main
 from ehl_jax.io import result_to_dict, write_result
 
@@ -19,29 +17,12 @@ REQUIRED_KEYS = {
     "h_center", "h_min", "r_rim", "p_max", "r_p_max", "u_center", "energy_error", "steps_accepted",
     "steps_rejected", "wall_s", "grid_n", "config", "versions",
 }  # fmt: skip
-# n = 2, R = 1 cm, 1 g at 2 m/s on E* = 1 MPa through water: St = m V / (6 pi eta R^2) ~ 1061
-SCENE = dict(n=2.0, k=0.01, approach_speed=2.0, mass=1e-3, e_star=1e6, viscosity=1e-3)
-SCENE_FLAGS = ["--n", "2", "--k", "0.01", "--V", "2", "--mass", "1e-3", "--e-star", "1e6", "--eta", "1e-3"]
-
-
-def _strict_json(path):
-    def no_constant(name):
-        raise AssertionError(f"{name} in JSON")
-
-    return json.loads(path.read_text(), parse_constant=no_constant)
-
-
-def _run(argv):
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        code = main(argv)
-    return code, out.getvalue()
 
 
 @pytest.fixture(scope="module")
 def dimensionless_run(tmp_path_factory):
     out_dir = tmp_path_factory.mktemp("simulate")
-    code, stdout = _run(["simulate", "--n", "2", "--stokes", "1000", *GRID, "--out", str(out_dir)])
+    code, stdout = run_cli(["simulate", "--n", "2", "--stokes", "1000", *GRID, "--out", str(out_dir)])
     return code, stdout, out_dir
 
 
@@ -54,7 +35,7 @@ def test_simulate_writes_result_files(dimensionless_run):
     assert "compiling and running n=2, St=1000, N=48" in stdout
     assert "rebound" in stdout and "bubble_volume" in stdout
 
-    data = _strict_json(out_dir / "result.json")
+    data = strict_json(out_dir / "result.json")
     assert REQUIRED_KEYS <= set(data)
     assert data["status"] == "rebound" and data["ok"] is True
     assert data["n"] == 2.0 and data["stokes"] == 1000.0
@@ -86,8 +67,8 @@ def test_simulate_writes_result_files(dimensionless_run):
 
 def test_default_stokes_uniform_grid_and_solver_options(tmp_path):
     argv = ["simulate", *GRID, "--uniform", "--rtol", "1e-4", "--atol", "1e-6", "--out", str(tmp_path)]
-    code, _ = _run(argv)
-    data = _strict_json(tmp_path / "result.json")
+    code, _ = run_cli(argv)
+    data = strict_json(tmp_path / "result.json")
     # 48 uniform cells under-resolve the neck at St = 1000: the gap may close (status contact)
     assert code == 0 and data["ok"] is True and data["status"] in ("rebound", "contact")
     assert data["n"] == 2.0 and data["stokes"] == 1000.0
@@ -99,10 +80,10 @@ def test_physical_scene(tmp_path):
     scales = ehl_jax.scales(ehl_jax.Scene(**SCENE))
     stokes = float(scales.stokes)
     assert 900 < stokes < 1200
-    code, stdout = _run(["simulate", *SCENE_FLAGS, *GRID, "--out", str(tmp_path)])
+    code, stdout = run_cli(["simulate", *SCENE_FLAGS, *GRID, "--out", str(tmp_path)])
     assert code == 0
     assert "bubble [m^3]" in stdout and "H [m]" in stdout
-    data = _strict_json(tmp_path / "result.json")
+    data = strict_json(tmp_path / "result.json")
     assert data["status"] == "rebound" and data["bubble_volume"] > 0
     assert data["stokes"] == pytest.approx(stokes, rel=1e-12)
     assert data["scales"]["height"] == pytest.approx(float(scales.height), rel=1e-12)
@@ -116,7 +97,7 @@ def test_non_finite_values_are_written_as_null(tmp_path):
     result = eqx.tree_at(lambda r: r.bubble_volume, result, math.nan)
     assert result_to_dict(result, extra=math.inf)["bubble_volume"] is None
     json_path, _ = write_result(result, tmp_path / "nan", wall_s=math.nan)
-    data = _strict_json(json_path)
+    data = strict_json(json_path)
     assert data["bubble_volume"] is None and data["wall_s"] is None
     assert data["dimple_depth"] > 0
 

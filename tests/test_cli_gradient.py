@@ -1,52 +1,34 @@
 """The `ehl-jax gradient` command, run in-process through cli.main."""
 
-import contextlib
-import io
-import json
 import math
 
 import pytest
 
 import ehl_jax
 import ehl_jax.gradients
+from cli_helpers import SCENE, SCENE_FLAGS, run_cli, strict_json
 from ehl_jax.cli import main
 from ehl_jax.discretise import default_rim_width, dry_rim_radius
 
 # a tight solve, so that the central differences (step 1e-4 relative) are not swamped by
 # solver noise: at rtol = atol = 1e-8 the AD/FD agreement measured 6e-6 (n) and 6e-5 (St)
 FD_ARGS = ["--grid", "48", "--check-fd", "--rtol", "1e-8", "--atol", "1e-8"]
-SCENE = dict(n=2.0, k=0.01, approach_speed=2.0, mass=1e-3, e_star=1e6, viscosity=1e-3)
-SCENE_FLAGS = ["--n", "2", "--k", "0.01", "--V", "2", "--mass", "1e-3", "--e-star", "1e6", "--eta", "1e-3"]
 REQUIRED_KEYS = {
     "objective", "value", "gradient", "status", "message", "mode", "wall_s", "config", "versions",
 }  # fmt: skip
 
 
-def _strict_json(path):
-    def no_constant(name):
-        raise AssertionError(f"{name} in JSON")
-
-    return json.loads(path.read_text(), parse_constant=no_constant)
-
-
-def _run(argv):
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        code = main(argv)
-    return code, out.getvalue()
-
-
 @pytest.fixture(scope="module")
 def dimensionless_fd(tmp_path_factory):
     out_dir = tmp_path_factory.mktemp("gradient")
-    code, stdout = _run(["gradient", "--n", "3", "--stokes", "1000", *FD_ARGS, "--out", str(out_dir)])
+    code, stdout = run_cli(["gradient", "--n", "3", "--stokes", "1000", *FD_ARGS, "--out", str(out_dir)])
     return code, stdout, out_dir
 
 
 def test_dimensionless_gradient_matches_central_differences(dimensionless_fd):
     code, stdout, out_dir = dimensionless_fd
     assert code == 0
-    data = _strict_json(out_dir / "gradient.json")
+    data = strict_json(out_dir / "gradient.json")
     assert REQUIRED_KEYS | {"fd", "rel_diff"} <= set(data)
     assert data["status"] == "rebound" and data["ok"] is True
     assert data["objective"] == "bubble_volume" and data["mode"] == "forward"
@@ -74,9 +56,9 @@ def test_dimensionless_gradient_matches_central_differences(dimensionless_fd):
 
 
 def test_physical_gradient_on_a_pinned_grid(tmp_path):
-    code, stdout = _run(["gradient", *SCENE_FLAGS, *FD_ARGS, "--out", str(tmp_path)])
+    code, stdout = run_cli(["gradient", *SCENE_FLAGS, *FD_ARGS, "--out", str(tmp_path)])
     assert code == 0
-    data = _strict_json(tmp_path / "gradient.json")
+    data = strict_json(tmp_path / "gradient.json")
     assert data["status"] == "rebound" and data["objective"] == "bubble_volume_physical"
     assert list(data["gradient"]) == ["n", "k", "approach_speed"]
     # m^3: H L^2 is ~1e-9 m^3 for this scene
@@ -100,10 +82,10 @@ def test_failed_run_exits_1_and_writes_nulls(tmp_path, monkeypatch):
         return ehl_jax.GradientResult(nan, {k: nan for k in wrt}, "max_steps", "max_steps reached")
 
     monkeypatch.setattr(ehl_jax.gradients, "value_and_grad_dimensionless", failed)
-    code, stdout = _run(["gradient", "--grid", "48", "--check-fd", "--out", str(tmp_path)])
+    code, stdout = run_cli(["gradient", "--grid", "48", "--check-fd", "--out", str(tmp_path)])
     assert code == 1
     assert "finite differences skipped" in stdout
-    data = _strict_json(tmp_path / "gradient.json")
+    data = strict_json(tmp_path / "gradient.json")
     assert data["status"] == "max_steps" and data["ok"] is False
     assert data["value"] is None and data["gradient"] == {"n": None, "stokes": None}
     assert data["fd"] == {} and data["rel_diff"] == {}

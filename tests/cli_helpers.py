@@ -1,0 +1,25 @@
+"""Shared helpers of the CLI tests: run cli.main in-process, read JSON that must hold no NaN."""
+
+import contextlib
+import io
+import json
+
+from ehl_jax.cli import main
+
+# n = 2, R = 1 cm, 1 g at 2 m/s on E* = 1 MPa through water: St = m V / (6 pi eta R^2) ~ 1061
+SCENE = dict(n=2.0, k=0.01, approach_speed=2.0, mass=1e-3, e_star=1e6, viscosity=1e-3)
+SCENE_FLAGS = ["--n", "2", "--k", "0.01", "--V", "2", "--mass", "1e-3", "--e-star", "1e6", "--eta", "1e-3"]
+
+
+def strict_json(path):
+    def no_constant(name):
+        raise AssertionError(f"{name} in JSON")
+
+    return json.loads(path.read_text(), parse_constant=no_constant)
+
+
+def run_cli(argv):
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(argv)
+    return code, out.getvalue()
