@@ -11,7 +11,7 @@ from .discretise import GridConfig, discretise
 from .dynamics import Discretisation
 from .results import SimulationResult, build_result
 from .scales import Scene, quasi_static_phi, scales
-from .solve import SolverConfig, default_solver, power_law_forcing, solve
+from .solve import SolverConfig, default_solver, power_law_forcing, relaxed_chord, solve
 
 __all__ = [
     "simulate",
@@ -33,7 +33,7 @@ class QuasiStaticWarning(UserWarning):
 
 SOLVER_NAMES = {
     "kvaerno5": default_solver,
-    "kvaerno3": lambda: dfx.Kvaerno3(root_finder=dfx.with_stepsize_controller_tols(dfx.VeryChord)(kappa=0.5)),
+    "kvaerno3": lambda: dfx.Kvaerno3(root_finder=relaxed_chord()),
     # the relaxed chord test makes first-order steps diverge: keep diffrax's default here
     "implicit_euler": dfx.ImplicitEuler,
 }

@@ -337,7 +337,6 @@ def _rel_diff(ad: float, fd: float) -> float:
 
 
 def _cmd_gradient(args) -> int:
-    import diffrax as dfx
     import equinox as eqx
     import jax.numpy as jnp
 
@@ -350,8 +349,6 @@ def _cmd_gradient(args) -> int:
     wrt = _wrt(args, physical)
     objective = _objective(args, physical)
     grid, config = _configs(args)
-    if args.mode == "forward":
-        config = eqx.tree_at(lambda c: c.adjoint, config, dfx.ForwardMode())
     phi = None
     if physical:
         scene = _as_array_scene(scene)

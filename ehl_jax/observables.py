@@ -9,8 +9,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from ._types import Cells, Scalar
-from .dynamics import Discretisation, Forcing, StateView, gap, outer_gap, pressure
-from .reynolds import dissipation_rate
+from .dynamics import Discretisation, StateView, pressure
 
 __all__ = [
     "force",
@@ -59,9 +58,3 @@ def bubble_volume(model: Discretisation, h: Cells) -> Scalar:
 def dimple_depth(h: Cells) -> Scalar:
     """h(0) - h_min, with h(0) taken at the innermost cell centre."""
     return h[0] - jnp.min(h)
-
-
-def dissipation(state: StateView, forcing: Forcing, model: Discretisation) -> Scalar:
-    """Instantaneous viscous dissipation rate."""
-    h = gap(state, forcing)
-    return dissipation_rate(model.grid, forcing.stokes, h, outer_gap(state, forcing), pressure(state, model))

@@ -52,11 +52,16 @@ def solver_message(code) -> str:
     return dfx.RESULTS._index_to_message[int(code)]
 
 
+def relaxed_chord() -> optx.AbstractRootFinder:
+    """VeryChord on the controller's tolerances with kappa = 0.5 instead of Hairer's 1e-2."""
+    return dfx.with_stepsize_controller_tols(dfx.VeryChord)(kappa=0.5)
+
+
 def default_solver() -> dfx.AbstractImplicitSolver:
     """Kvaerno5 (ESDIRK, order 5, L-stable) with a Newton-chord iteration on the controller's
     tolerances; kappa is relaxed from Hairer's 1e-2 because the chord test otherwise rejects
     steps whose error estimate is fine (measured: same answers to 1e-5, half the steps)."""
-    return dfx.Kvaerno5(root_finder=dfx.with_stepsize_controller_tols(dfx.VeryChord)(kappa=0.5))
+    return dfx.Kvaerno5(root_finder=relaxed_chord())
 
 
 class SolverConfig(eqx.Module):
