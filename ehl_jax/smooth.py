@@ -5,7 +5,12 @@ gradient jump when the rim moves from one cell to the next. The smooth versions 
 
     h_min  by a soft-min    h_s = -eps_h log sum_j exp(-h_j / eps_h)
     r_rim  by a soft-argmin r_s = sum_j r_j softmax(-h / eps_h)_j
-    1(r < r_rim) by a logistic weight  s_j = 1 / (1 + exp((r_j - r_s)/eps_r))
+    1(r < r_rim) by a logistic weight  s_j = a(r_s) / (1 + exp((r_j - r_s)/eps_r)),
+                 a(r_s) = tanh^2((r_s - r_1)/eps_r)
+
+(r_1 the first cell centre). The axis factor a makes the volume vanish when the soft rim sits
+on the axis (a cone, no bubble), where the bare logistic would still weigh the first cells by
+about 1/2 and leave a floor of order (cell size)^3; away from the axis a = 1 to round-off.
 
 (the widths are differentiated too, so that the gradient is that of the function whose
 values are reported and finite differences check it). Defaults are tied to
@@ -49,9 +54,11 @@ def _rim_width(grid: RadialGrid, r_rim: Scalar, smoothing: Smoothing) -> Scalar:
 
 
 def smooth_bubble_volume(grid: RadialGrid, h: Cells, smoothing: Smoothing = Smoothing()) -> Scalar:
-    """Omega_s = 2 pi sum_j w_j (h_j - h_s) s_j; tends to the exact Omega as the widths vanish."""
+    """Omega_s = 2 pi sum_j w_j (h_j - h_s) s_j (zero with the rim on the axis); tends to the exact Omega as the widths vanish."""
     h_soft, r_soft = soft_min(grid, h, smoothing)
-    inside = jax.nn.sigmoid((r_soft - grid.centres) / _rim_width(grid, r_soft, smoothing))
+    width = _rim_width(grid, r_soft, smoothing)
+    axis_factor = jnp.tanh((r_soft - grid.centres[0]) / width) ** 2
+    inside = axis_factor * jax.nn.sigmoid((r_soft - grid.centres) / width)
     return 2.0 * jnp.pi * jnp.sum(grid.weights * (h - h_soft) * inside)
 
 

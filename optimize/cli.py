@@ -4,6 +4,7 @@
                  --eta ... --V ... --steps 40 --out runs/NAME
     ehl-optimize --config FILE             (JSON or TOML, keys = the long flags, - or _)
     ehl-optimize --resume --out runs/NAME --steps 10
+    ehl-optimize --family two-power --n-min 1.8 --start 1.8,4,0.5 --c-over-v 100 --out runs/FAM
 
 Every flag has a default: a soft elastomer hemisphere in air (R = 7.1 mm, E = 1.1 MPa,
 nu = 0.47, rho = 1140 kg/m^3, m = (2/3) pi rho R^3, E* = E/(1 - nu^2), eta = 1.81e-5 Pa s,
@@ -28,13 +29,15 @@ from pathlib import Path
 import ehl_jax
 
 from .design import PowerLawDesign
+from .family import TwoPowerDesign
 from .loop import OPTIMIZER_NAMES, numerics, resume, run
 from .objectives import OBJECTIVE_NAMES, from_name
-from .scene import DEFAULTS, default_scene
+from .scene import DEFAULTS, default_scene, soft_scene
 
 __all__ = ["main", "build_parser"]
 
 DEFAULT_OUT = "runs/optimize"
+FAMILIES = ("power-law", "two-power")
 
 
 class _UsageError(Exception):
@@ -61,14 +64,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="R=<radius m>: profiles through z = R/10 at r = R/sqrt(5) (k follows n); 'none' to free k "
                         f"(default R={DEFAULTS['radius']:g})")
     p.add_argument("--n", type=float, default=2.0, help="initial exponent n (default 2)")
-    p.add_argument("--n-min", type=float, default=1.0, help="lower bound of n (default 1)")
+    p.add_argument("--family", choices=FAMILIES, default="power-law",
+                   help="power-law: r^n/(2k); two-power: a1 r^n1 + a2 r^n2 through the normalisation point, "
+                        "variables n1, n2 and the share s of r^n1 (default power-law)")
+    p.add_argument("--start", default=None, metavar="N1,N2,S",
+                   help="initial (n1, n2, s) of the two-power family (default n-min, 4, 0.5)")
+    p.add_argument("--n-min", type=float, default=None,
+                   help="lower bound of n; for two-power the tip-sharpness bound on n1 (default 1; two-power 1.5)")
     p.add_argument("--n-max", type=float, default=16.0, help="upper bound of n (default 16)")
     p.add_argument("--k", type=float, default=None, help="initial k [m^(n-1)] without normalisation (default R)")
     scene = p.add_argument_group("scene (SI; default: the elastomer hemisphere in air)")
     scene.add_argument("--mass", type=float, default=None, help="mass [kg] (default (2/3) pi rho R^3)")
     scene.add_argument("--e-star", type=float, default=None, help="E* [Pa] (default E/(1 - nu^2), E = 1.1 MPa)")
     scene.add_argument("--eta", type=float, default=DEFAULTS["viscosity"], help="film viscosity [Pa s] (default air)")
-    scene.add_argument("--V", type=float, default=DEFAULTS["approach_speed"], help="approach speed V0 [m/s] (default 0.05)")
+    scene.add_argument("--V", type=float, default=None, help="approach speed V0 [m/s] (default 0.05)")
+    scene.add_argument("--c-over-v", type=float, default=None,
+                       help="the paper's comparison: m = rho R^3 and V0 = c/(c/V0), c = sqrt(E*/rho) "
+                            "(not with --V or --mass)")
     scene.add_argument("--density", type=float, default=DEFAULTS["density"], help="solid density [kg/m^3] (default 1140)")
     scene.add_argument("--poisson", type=float, default=DEFAULTS["poisson"], help="Poisson ratio (default 0.47)")
     loop = p.add_argument_group("loop")
@@ -142,25 +154,66 @@ def _normalise(text) -> float | None:
     return _positive("--normalise R", value)
 
 
-def _setup(args):
-    radius = _normalise(args.normalise)
+def _start(text):
+    try:
+        values = tuple(float(v) for v in str(text).split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"--start {text}: expected three numbers N1,N2,S")
+    return values
+
+
+def _design(args, radius):
     vary = tuple(v.strip() for v in str(args.vary).split(",") if v.strip())
-    design = PowerLawDesign(vary=vary, normalise=radius, n_bounds=(float(args.n_min), float(args.n_max)))
-    for name in ("eta", "V", "density", "mass", "e_star", "k", "contact_threshold"):
-        _positive(f"--{name.replace('_', '-')}", getattr(args, name))
-    if not (math.isfinite(args.poisson) and -1.0 < args.poisson < 0.5 + 1e-12):
-        raise ValueError(f"--poisson {args.poisson}: must lie in (-1, 0.5]")
-    lo, hi = design.n_bounds
-    if not (math.isfinite(args.n) and lo <= args.n <= hi):
-        raise ValueError(f"--n {args.n}: the initial exponent must lie in [{lo:g}, {hi:g}]")
-    scene = default_scene(n=args.n, radius=radius or DEFAULTS["radius"], poisson=args.poisson, density=args.density,
-                          viscosity=args.eta, approach_speed=args.V, mass=args.mass, e_star=args.e_star)
+    if args.family == "power-law":
+        if args.start is not None:
+            raise ValueError("--start: only with --family two-power (use --n for the power law)")
+        n_min = 1.0 if args.n_min is None else float(args.n_min)
+        return PowerLawDesign(vary=vary, normalise=radius, n_bounds=(n_min, float(args.n_max)))
+    if radius is None:
+        raise ValueError("--normalise none: the two-power family is defined through the normalisation point; give R=...")
+    if vary != ("n",):
+        raise ValueError(f"--vary {args.vary}: not with --family two-power (its variables are n1, n2, s)")
+    n_min = 1.5 if args.n_min is None else float(args.n_min)
+    start = None if args.start is None else _start(args.start)
+    if start is not None and not (n_min <= start[0] < start[1] <= args.n_max and 0.0 <= start[2] <= 1.0):
+        raise ValueError(f"--start {args.start}: need n-min <= n1 < n2 <= n-max and 0 <= s <= 1")
+    return TwoPowerDesign(radius=radius, n_min=n_min, n_max=float(args.n_max), start=start)
+
+
+def _scene(args, radius):
+    common = dict(n=args.n, radius=radius or DEFAULTS["radius"], poisson=args.poisson, density=args.density,
+                  viscosity=args.eta)
+    if args.c_over_v is not None:
+        if args.V is not None or args.mass is not None:
+            raise ValueError("--c-over-v: sets V0 and m itself; not with --V or --mass")
+        _positive("--c-over-v", args.c_over_v)
+        return soft_scene(args.c_over_v, e_star=args.e_star, **common)
+    speed = DEFAULTS["approach_speed"] if args.V is None else args.V
+    scene = default_scene(approach_speed=speed, mass=args.mass, e_star=args.e_star, **common)
     if radius is None:
         k = args.k if args.k is not None else DEFAULTS["radius"] ** (args.n - 1.0)
         scene = ehl_jax.Scene(n=scene.n, k=k, approach_speed=scene.approach_speed, mass=scene.mass, e_star=scene.e_star,
                               viscosity=scene.viscosity, density=scene.density, poisson=scene.poisson)
     elif args.k is not None:
         raise ValueError("--k: not with --normalise (k follows n); give --normalise none to set k")
+    return scene
+
+
+def _setup(args):
+    radius = _normalise(args.normalise)
+    design = _design(args, radius)
+    for name in ("eta", "V", "density", "mass", "e_star", "k", "contact_threshold"):
+        _positive(f"--{name.replace('_', '-')}", getattr(args, name))
+    if not (math.isfinite(args.poisson) and -1.0 < args.poisson < 0.5 + 1e-12):
+        raise ValueError(f"--poisson {args.poisson}: must lie in (-1, 0.5]")
+    lo, hi = design.n_bounds
+    if not (math.isfinite(args.n) and 1.0 <= args.n <= 16.0):
+        raise ValueError(f"--n {args.n}: the initial exponent must lie in [1, 16]")
+    if args.family == "power-law" and not lo <= args.n <= hi:
+        raise ValueError(f"--n {args.n}: the initial exponent must lie in [{lo:g}, {hi:g}]")
+    scene = _scene(args, radius)
     objective = from_name(args.objective, args.w_bubble, args.w_area, contact_threshold=args.contact_threshold)
     if not isinstance(args.steps, int) or args.steps < 0:
         raise ValueError(f"--steps {args.steps}: must be an integer >= 0")
@@ -174,11 +227,17 @@ def _describe(scene) -> str:
     lines = [
         f"scene: m={scene.mass:.4g} kg  E*={scene.e_star:.4g} Pa  eta={scene.viscosity:.4g} Pa s  V0={scene.approach_speed:.4g} m/s"
         + (f"  rho={scene.density:.4g} kg/m^3  nu={scene.poisson:g}" if scene.density is not None else ""),
-        f"initial design: n={float(scene.n):.5g}  k={float(scene.k):.5g} m^(n-1)",
+        f"scene's power law: n={float(scene.n):.5g}  k={float(scene.k):.5g} m^(n-1)",
         f"scales: St={float(sc.stokes):.5g}  H={float(sc.height):.4g} m  L={float(sc.radius):.4g} m"
         + (f"  phi={phi:.3g}" + (" (> 0.1: quasi-static model doubtful)" if phi > 0.1 else "") if phi is not None else ""),
     ]
     return "\n".join(lines)
+
+
+def _shape(params: dict) -> str:
+    if "n1" in params:
+        return f"n1={params['n1']:.5g} n2={params['n2']:.5g} s={params['s']:.4g}"
+    return f"n={params['n']:.5g}"
 
 
 def main(argv=None) -> int:
@@ -202,6 +261,10 @@ def main(argv=None) -> int:
             else:
                 design, objective, scene, grid, config = _setup(args)
                 print(_describe(scene))
+                if args.family == "two-power":
+                    start = design.to_physical(design.initial(scene), scene)
+                    print(f"family: two-power through the normalisation point, n1 >= {design.n_min:g}; "
+                          f"start {_shape({k: float(v) for k, v in start.items()})}")
                 print(f"objective: {objective.name} (minimised); vary {', '.join(design.names)}; "
                       f"{args.optimizer}, {args.steps} steps; grid {grid.n_cells} cells; out {args.out}")
                 history = run(design, objective, scene, args.optimizer, learning_rate=args.lr, steps=args.steps,
@@ -211,8 +274,8 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     first, best = history.iterates[0], history.best
-    print(f"initial: J={first['objective']:.6g} n={first['params']['n']:.5g}; best: J={best['objective']:.6g} "
-          f"n={best['params']['n']:.5g} (iteration {best['iteration']}); {len(history.iterates) - 1} iterations; "
+    print(f"initial: J={first['objective']:.6g} {_shape(first['params'])}; best: J={best['objective']:.6g} "
+          f"{_shape(best['params'])} (iteration {best['iteration']}); {len(history.iterates) - 1} iterations; "
           f"wall {time.perf_counter() - started:.1f} s")
     print(f"wrote {history.out}/config.json, history.json, best.json" + ("" if args.no_plots else ", convergence.png, profiles.png"))
     return 1 if history.stop_reason.startswith("step_failed") else 0

@@ -55,13 +55,15 @@ from ehl_jax.gradients import (
     _resolve,
 )
 from ehl_jax.observables import bubble_volume, dimple_depth
+from ehl_jax.results import build_result
 from ehl_jax.scales import scales
 from ehl_jax.smooth import Smoothing, smooth_bubble_volume, smooth_contact_area, soft_min
 from ehl_jax.solve import solve
 
 from .design import normalised_k
 
-__all__ = ["TwoPowerDesign", "FamilyScene", "FAMILY_NAMES", "family_profile", "value_and_grad_family", "reference_scene"]
+__all__ = ["TwoPowerDesign", "FamilyScene", "FAMILY_NAMES", "family_profile", "value_and_grad_family", "reference_scene",
+           "simulate_family"]
 
 FAMILY_NAMES = ("n1", "n2", "s")
 _MARGIN = 1e-6
@@ -90,18 +92,35 @@ def reference_scene(base, n1, radius):
     return eqx.tree_at(lambda sc: (sc.n, sc.k), base, (n1, normalised_k(n1, radius)))
 
 
+def family_forcing(model, base, n1, n2, s, radius):
+    """(reference scales, Forcing): the dimensionless family profile f(rho L)/H on the cells and at R_out."""
+    sc = scales(reference_scene(base, reference_exponent(n1, n2, s), radius))
+
+    def profile(rho):
+        return family_profile(rho * sc.radius, n1, n2, s, radius) / sc.height
+
+    return sc, Forcing(sc.stokes, profile(model.grid.centres), profile(model.grid.faces[-1]))
+
+
+def simulate_family(base, n1, n2, s, radius, *, grid=None, config=None) -> ehl_jax.SimulationResult:
+    """Forward run of the family profile (n1, n2, s) through R's pass-through point, with the
+    base scene's material and V0; the result carries the reference power law's scales."""
+    base = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float64), base)
+    n_ref = reference_exponent(n1, n2, s)
+    model = discretise_family(base, n_ref, radius, grid)
+    config = config or ehl_jax.SolverConfig()
+    sc, forcing = family_forcing(model, base, *(jnp.asarray(v, jnp.float64) for v in (n1, n2, s)), radius)
+    trajectory = solve(forcing, model, config)
+    return build_result(trajectory, forcing, model, n_ref, config.initial_position, sc)
+
+
 @eqx.filter_jit
 def _family_value_and_grad(objective, params, fixed, base, radius, model, config, smoothing, threshold_m, mode):
     def fn(p):
         v = {**fixed, **p}
         n1, n2, s = v["n1"], v["n2"], v["s"]
-        sc = scales(reference_scene(base, reference_exponent(n1, n2, s), radius))
+        sc, forcing = family_forcing(model, base, n1, n2, s, radius)
         height, length = sc.height, sc.radius
-
-        def profile(rho):
-            return family_profile(rho * length, n1, n2, s, radius) / height
-
-        forcing = Forcing(sc.stokes, profile(model.grid.centres), profile(model.grid.faces[-1]))
         trajectory = solve(forcing, model, config)
         state = split_state(trajectory.end_state)
         h = gap(state, forcing)

@@ -132,6 +132,8 @@ def _load_state(path: Path, template):
 def _line(it: dict) -> str:
     p = it["params"]
     params = f"n={p['n']:.5g} k={p['k']:.4g} V0={p['approach_speed']:.4g}"
+    if "n1" in p:
+        params = f"n1={p['n1']:.5g} n2={p['n2']:.5g} s={p['s']:.4g} (n_ref={p['n']:.4g})"
     rej = f" rejected={len(it['rejected'])}" if it.get("rejected") else ""
     return (
         f"iter {it['iteration']:3d}  J={it['objective']:.6g}  |g|={it['gradient_norm']:.3g}  {params}  "
@@ -378,20 +380,25 @@ def _finish(history: History, design, scene, grid, config, plots: bool, log) -> 
     _write_json(history.out / "summary.json", {"stop_reason": history.stop_reason, "wall_s": history.wall_s,
                                                "iterations": len(history.iterates) - 1, "best": history.best,
                                                "initial": history.iterates[0]})
-    if plots and hasattr(design, "at_bound"):  # the family: convergence only (profiles.png simulates power laws)
-        from .plotting import plot_convergence
+    if not plots:
+        return
+    from .plotting import plot_convergence, plot_profiles
 
-        plot_convergence(history, history.out / "convergence.png")
-    elif plots:
-        from .plotting import plot_convergence, plot_profiles
+    plot_convergence(history, history.out / "convergence.png")
+    runs = {}
+    for label, it in (("initial", history.iterates[0]), ("optimised", history.best)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
+            runs[label] = (it["params"], _simulate_design(design, it["params"], scene, grid, config))
+    plot_profiles(runs, design, history.out / "profiles.png")
 
-        plot_convergence(history, history.out / "convergence.png")
-        runs = {}
-        for label, it in (("initial", history.iterates[0]), ("optimised", history.best)):
-            p = it["params"]
-            sc = ehl_jax.Scene(n=p["n"], k=p["k"], approach_speed=p["approach_speed"], mass=scene.mass, e_star=scene.e_star,
-                               viscosity=scene.viscosity, density=scene.density, poisson=scene.poisson)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
-                runs[label] = (p, ehl_jax.simulate(sc, grid=grid, config=config))
-        plot_profiles(runs, design, history.out / "profiles.png")
+
+def _simulate_design(design, p: dict, scene, grid, config) -> ehl_jax.SimulationResult:
+    base = getattr(scene, "base", scene)
+    if hasattr(design, "at_bound"):  # optimize.family.TwoPowerDesign
+        from .family import simulate_family
+
+        return simulate_family(base, p["n1"], p["n2"], p["s"], design.radius, grid=grid, config=config)
+    sc = ehl_jax.Scene(n=p["n"], k=p["k"], approach_speed=p["approach_speed"], mass=base.mass, e_star=base.e_star,
+                       viscosity=base.viscosity, density=base.density, poisson=base.poisson)
+    return ehl_jax.simulate(sc, grid=grid, config=config)

@@ -115,6 +115,12 @@ def test_smooth_bubble_close_to_exact(default_runs):
         model = ehl_jax.discretise(ehl_jax.GridConfig(), float(n), 1000.0)
         smooth = float(ehl_jax.smooth_bubble_volume(model.grid, jnp.asarray(run.h)))
         assert smooth == pytest.approx(run.bubble_volume, rel=1e-2)
+    # the cone: rim on the axis, no bubble; the axis factor leaves no floor (the bare logistic
+    # weight left ~1e-6 of the parabola's volume on 200 cells)
+    cone = default_runs[1]
+    model = ehl_jax.discretise(ehl_jax.GridConfig(), 1.0, 1000.0)
+    assert cone.bubble_volume == 0.0
+    assert float(ehl_jax.smooth_bubble_volume(model.grid, jnp.asarray(cone.h))) < 1e-12 * default_runs[2].bubble_volume
 
 
 def test_failed_run_is_flagged_in_value_and_gradient():

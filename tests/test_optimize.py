@@ -4,7 +4,6 @@ steps, resumes a run folder; the CLI runs and refuses bad input."""
 import contextlib
 import io
 import json
-import math
 
 import pytest
 
@@ -115,6 +114,17 @@ def test_resume_continues_history(tmp_path):
         _run(1, out=out)
 
 
+def test_lbfgs_lowers_objective_with_sufficient_decrease():
+    history = optimize.run(DESIGN, optimize.bubble(), optimize.default_scene(n=4.0), "lbfgs", steps=3,
+                           grid=GRID, config=CONFIG, plots=False, log=None)
+    values = history.objectives
+    assert len(values) == 4 and values[0] == pytest.approx(1.0)
+    # every accepted L-BFGS step passed the Armijo test, so the objective falls monotonically
+    assert all(b < a for a, b in zip(values, values[1:]))
+    for it in history.iterates:
+        assert 1.0 <= it["params"]["n"] <= 16.0 and it["status"] in ("rebound", "contact")
+
+
 def _cli(argv):
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
@@ -135,6 +145,22 @@ def test_cli_runs_and_config(tmp_path):
     assert len(json.loads((tmp_path / "cli" / "history.json").read_text())) == 3
 
 
+def test_cli_two_power_family(tmp_path):
+    out = tmp_path / "fam"
+    code, text, err = _cli(["--family", "two-power", "--n-min", "1.8", "--start", "1.8,4,0.5", "--c-over-v", "100",
+                            "--grid", "48", "--steps", "1", "--out", str(out)])
+    assert code == 0, err
+    assert "family: two-power" in text and "n1=" in text
+    history = json.loads((out / "history.json").read_text())
+    assert len(history) == 2
+    assert (history[0]["params"]["n1"], history[0]["params"]["n2"]) == pytest.approx((1.8, 4.0), abs=1e-4)
+    for it in history:
+        assert 1.8 <= it["params"]["n1"] < it["params"]["n2"] <= 16.0
+    assert history[1]["objective"] < history[0]["objective"]
+    for name in ("convergence.png", "profiles.png", "best.json"):
+        assert (out / name).exists()
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -144,9 +170,13 @@ def test_cli_runs_and_config(tmp_path):
         (["--eta", "-1"], "--eta"),
         (["--normalise", "R=abc"], "must be a number"),
         (["--config", "/nonexistent.json"], "--config"),
+        (["--family", "two-power", "--normalise", "none"], "--normalise"),
+        (["--family", "two-power", "--start", "1.5,1"], "--start"),
+        (["--family", "two-power", "--start", "2,1.9,0.5"], "--start"),
+        (["--start", "1.5,4,0.5"], "--start"),
+        (["--c-over-v", "100", "--V", "0.1"], "--c-over-v"),
     ],
 )
 def test_cli_bad_input(argv, message, tmp_path):
     code, _, err = _cli(argv + ["--out", str(tmp_path / "x"), "--steps", "0"])
     assert code == 2 and "error:" in err and message in err
-    assert not math.isnan(0.0)
