@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 from . import dry_contact
 from .results import SimulationResult
 
-__all__ = ["plot_summary", "pressure_times"]
+__all__ = ["plot_summary", "pressure_times", "draw_end_gap", "draw_pressures", "save_figure"]
 
 
 def pressure_times(result: SimulationResult, count: int = 5, force_fraction: float = 0.05) -> list[int]:
@@ -75,23 +75,32 @@ def _tip_window(result: SimulationResult) -> float:
 
 def plot_summary(result: SimulationResult, path) -> Path:
     """Write the two-panel summary figure of ``result`` to ``path`` (PNG); returns the path."""
-    path = Path(path)
-    r = np.asarray(result.r)
-    h = np.asarray(result.h)
-    shift = result.t_end - result.t_end_shifted
-    n = result.n
-
     fig = Figure(figsize=(5.5, 8.0), layout="constrained")
     FigureCanvasAgg(fig)
     ax_h, ax_p = fig.subplots(2, 1)
-    title = f"n = {n:g}, St = {result.stokes:.4g}: {result.status}"
+    title = f"n = {result.n:g}, St = {result.stokes:.4g}: {result.status}"
     if np.isfinite(result.bubble_volume):
         title += f", bubble volume {result.bubble_volume:.4g}"
     fig.suptitle(title, fontsize=10)
+    draw_end_gap(ax_h, result)
+    draw_pressures(ax_p, result)
+    return save_figure(fig, path)
 
-    # top: end gap profile, with a zoom at the tip in the upper left
+
+def save_figure(fig: Figure, path, dpi: int = 130) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
+def draw_end_gap(ax_h, result: SimulationResult, r_max: float = 2.0) -> None:
+    """The end gap h(r) on [0, r_max], with an inset zoomed at the tip (bubble and rim)."""
+    r = np.asarray(result.r)
+    h = np.asarray(result.h)
+    shift = result.t_end - result.t_end_shifted
     inset_box = (0.08, 0.45, 0.5, 0.5)  # axes fraction: x0, y0, width, height
-    r_max = min(2.0, float(r[-1]))
+    r_max = min(r_max, float(r[-1]))
     shown = np.arange(r.size) <= min(np.searchsorted(r, r_max), r.size - 1)  # one cell past r_max
     ax_h.plot(r[shown], h[shown], color="C0", lw=1.5)
     ax_h.set_xlim(0, r_max)
@@ -116,7 +125,12 @@ def plot_summary(result: SimulationResult, path) -> Path:
     inset.tick_params(labelsize=7)
     inset.set_title(f"tip: h_min = {result.h_min:.3g} at r = {result.r_rim:.3g}", fontsize=7)
 
-    # bottom: pressure at a few times against dry contact mechanics at u(0, t)
+
+def draw_pressures(ax_p, result: SimulationResult) -> None:
+    """The pressure at a few save times (solid) and DCM at u(0, t) (dashed black)."""
+    r = np.asarray(result.r)
+    n = result.n
+    shift = result.t_end - result.t_end_shifted
     series = result.series
     picks = pressure_times(result)
     curves = [(series.times[i], np.asarray(series.pressure[i]), float(series.u_center[i])) for i in picks]
@@ -139,7 +153,3 @@ def plot_summary(result: SimulationResult, path) -> Path:
     ax_p.set_ylabel("p")
     ax_p.set_title("pressure", fontsize=9)
     ax_p.legend(fontsize=7, loc="upper right")
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    return path

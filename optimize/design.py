@@ -22,6 +22,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from ehl_jax.scenes import normalised_k
+
 __all__ = ["PowerLawDesign", "normalised_k", "PHYSICAL_NAMES"]
 
 # names of the physical design values, as the Scene and ehl_jax.value_and_grad spell them
@@ -29,11 +31,6 @@ PHYSICAL_NAMES = ("n", "k", "approach_speed")
 _ALIASES = {"V0": "approach_speed", "V": "approach_speed", "approach_speed": "approach_speed", "n": "n", "k": "k"}
 # keep the initial point this far inside the n bounds (the sigmoid reaches them only at infinity)
 _BOUND_MARGIN = 1e-6
-
-
-def normalised_k(n, radius):
-    """k(n) = 5^(1 - n/2) R^(n-1): the profile r^n/(2k) passes through z = R/10 at r = R/sqrt(5)."""
-    return 5.0 ** (1.0 - n / 2.0) * radius ** (n - 1.0)
 
 
 def _canonical(name: str) -> str:
