@@ -134,6 +134,7 @@ def config_to_dict(grid=None, config=None, scene=None) -> dict:
             "clustered": bool(grid.clustered),
             "rim_radius": _jsonable(grid.rim_radius),
             "rim_width": _jsonable(grid.rim_width),
+            "outer_gap": _jsonable(grid.outer_gap),
         }
     if config is not None:
         out["solver"] = {
