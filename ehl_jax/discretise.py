@@ -22,7 +22,7 @@ class GridConfig(eqx.Module):
     outer_gap: the domain ends where the undeformed gap f = r^n/2 reaches this many H, if
     that is inside r_out (never inside twice the dry contact radius); None keeps r_out. Beyond
     it the film's pressure is below outer_gap^-3 of the contact's, yet its mobility h^3 makes
-    the system stiffest there (largest eigenvalue ~ St h^3 / dr^2: 3e22 at n = 8 with
+    the system stiffest there (largest eigenvalue ~ St h^3 / dr^3: 3e22 at n = 8 with
     R_out = 6, where every implicit step failed). With 300 the truncation acts for n > 3.57
     only (R_out 4.9 at n = 4, 2.9 at n = 6, 2.2 at n = 8); at n = 6, St = 1000, 200 cells it
     moved the bubble volume by 1e-4 (relative) and took a quarter fewer steps.

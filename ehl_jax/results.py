@@ -104,31 +104,39 @@ class SimulationResult(eqx.Module):
         return self.status in ("rebound", "contact")
 
 
+def _series_values(y, forcing: Forcing, model: Discretisation) -> dict:
+    s = split_state(y)
+    h = gap(s, forcing)
+    p = pressure(s, model)
+    return dict(
+        position=s.position,
+        velocity=s.velocity,
+        force=force(model, p),
+        u_center=s.displacement[0],
+        h_center=h[0],
+        h_min=jnp.min(h),
+        kinetic=kinetic_energy(s),
+        elastic=elastic_energy(model, p, s.displacement),
+        dissipated=s.dissipated,
+        pressure=p,
+        gap=h,
+    )
+
+
+@eqx.filter_jit
+def _all_series_values(states, forcing: Forcing, model: Discretisation) -> dict:
+    return jax.vmap(lambda y: _series_values(y, forcing, model))(states)
+
+
 def _series(trajectory: Trajectory, forcing: Forcing, model: Discretisation) -> TimeSeries:
     ts = np.asarray(trajectory.save_times)
-    keep = np.isfinite(ts) & (ts <= float(trajectory.t_end)) & np.all(np.isfinite(np.asarray(trajectory.save_states)), axis=1)
-    states = trajectory.save_states[np.flatnonzero(keep)]
-
-    def one(y):
-        s = split_state(y)
-        h = gap(s, forcing)
-        p = pressure(s, model)
-        return dict(
-            position=s.position,
-            velocity=s.velocity,
-            force=force(model, p),
-            u_center=s.displacement[0],
-            h_center=h[0],
-            h_min=jnp.min(h),
-            kinetic=kinetic_energy(s),
-            elastic=elastic_energy(model, p, s.displacement),
-            dissipated=s.dissipated,
-            pressure=p,
-            gap=h,
-        )
-
-    values = jax.vmap(one)(states) if states.shape[0] else jax.vmap(one)(trajectory.end_state[None])
-    values = {k: np.asarray(v)[: states.shape[0]] for k, v in values.items()}
+    states = np.asarray(trajectory.save_states)
+    keep = np.isfinite(ts) & (ts <= float(trajectory.t_end)) & np.all(np.isfinite(states), axis=1)
+    # every save slot is evaluated (unused ones on the end state), so the compiled program's
+    # shapes do not depend on how many times a run reached: no retrace from run to run
+    filled = np.where(keep[:, None], states, np.asarray(trajectory.end_state)[None, :])
+    values = _all_series_values(jnp.asarray(filled), forcing, model)
+    values = {k: np.asarray(v)[keep] for k, v in values.items()}
     return TimeSeries(times=ts[keep], **values)
 
 

@@ -1,0 +1,43 @@
+"""ehl_jax.resolution: the automatic grid meets its accuracy at lower cost, and the dry
+shortcut answers only where the film changes the rebound time by less than asked."""
+
+import pytest
+
+import ehl_jax
+from ehl_jax import dry_contact
+from ehl_jax.resolution import DryImpact, auto_resolution, dry_impact, film_effect_on_rebound_time, resolve
+
+
+def test_rules_grow_with_stokes_and_accuracy():
+    cells = [auto_resolution(2.0, st, 0.01)[0].n_cells for st in (100.0, 1000.0, 1e4)]
+    assert cells[0] < cells[1] < cells[2] and all(c % 8 == 0 for c in cells)
+    coarse, fine = auto_resolution(2.0, 1000.0, 0.05), auto_resolution(2.0, 1000.0, 0.001)
+    assert coarse[0].n_cells < fine[0].n_cells and coarse[1].rtol >= fine[1].rtol
+    assert 1e-7 <= fine[1].rtol <= coarse[1].rtol <= 1e-4
+    for bad in (0.0, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="accuracy"):
+            auto_resolution(2.0, 1000.0, bad)
+
+
+def test_auto_grid_meets_one_percent_on_the_parabola(default_runs):
+    reference = default_runs[2]  # 200 cells, 0.015 % from the converged value
+    grid, config = auto_resolution(2.0, 1000.0, 0.01)
+    assert grid.n_cells < 200
+    run = ehl_jax.simulate_dimensionless(2.0, 1000.0, grid=grid, config=config)
+    assert run.bubble_volume == pytest.approx(reference.bubble_volume, rel=0.01)
+
+
+def test_dry_shortcut_matches_dry_contact_and_the_film_bound(default_runs):
+    answer = resolve(2.0, 1000.0, accuracy=0.01, quantities=("t_end",))
+    assert isinstance(answer, DryImpact) and answer.status == "dry_shortcut"
+    assert answer.t_end == pytest.approx(1.0 + float(dry_contact.time_to_max_compression(2.0)), rel=1e-12)
+    assert answer.u_center == pytest.approx(0.9745, abs=1e-4)
+    # the film really changes t_end by less than the stated bound (measured 2.7e-3 at St = 1000)
+    film = default_runs[2].t_end
+    assert abs(film / answer.t_end - 1.0) < film_effect_on_rebound_time(1000.0)
+    # the bubble always needs the film; a tighter accuracy needs the film too
+    assert isinstance(resolve(2.0, 1000.0, 0.05, ("bubble_volume",)), ehl_jax.SimulationResult)
+    assert not isinstance(resolve(2.0, 1000.0, 1e-3, ("t_end",)), DryImpact)
+    with pytest.raises(ValueError, match="quantities"):
+        resolve(2.0, 1000.0, 0.01, ("pressure",))
+    assert dry_impact(3.0, 1e4).max_force == pytest.approx(float(dry_contact.force(dry_contact.delta_max(3.0), 3.0)))
