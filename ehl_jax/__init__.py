@@ -14,7 +14,8 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
-from . import dry_contact  # noqa: E402
+from . import baseline, dry_contact, resolution  # noqa: E402
+from .baseline import BaselineConfig, BaselineResult, simulate_baseline  # noqa: E402
 from .api import QuasiStaticWarning, simulate, simulate_dimensionless, solver_from_name  # noqa: E402
 from .discretise import GridConfig, discretise  # noqa: E402
 from .dynamics import Discretisation, Forcing, vector_field  # noqa: E402
@@ -25,11 +26,21 @@ from .results import EndObservables, SimulationResult, TimeSeries, end_observabl
 from .scales import Scales, Scene, quasi_static_phi, scales  # noqa: E402
 from .smooth import Smoothing, smooth_bubble_volume, smooth_contact_area  # noqa: E402
 from .solve import SolverConfig, Status, Trajectory, default_solver, power_law_forcing, solve  # noqa: E402
+from .sweep import SweepResult, sweep  # noqa: E402
+from .resolution import DryImpact, auto_resolution, resolve  # noqa: E402
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "BaselineConfig",
+    "BaselineResult",
+    "baseline",
+    "simulate_baseline",
     "DesignOutputs",
+    "DryImpact",
+    "auto_resolution",
+    "resolution",
+    "resolve",
     "Discretisation",
     "GradientResult",
     "Smoothing",
@@ -47,6 +58,7 @@ __all__ = [
     "Scene",
     "SimulationResult",
     "SolverConfig",
+    "SweepResult",
     "Status",
     "TimeSeries",
     "Trajectory",
@@ -63,6 +75,7 @@ __all__ = [
     "simulate_dimensionless",
     "solve",
     "solver_from_name",
+    "sweep",
     "uniform_grid",
     "vector_field",
 ]

@@ -71,7 +71,7 @@ def check_positive(name: str, value) -> float:
     return value
 
 
-def _check_config(config: SolverConfig) -> None:
+def check_config(config: SolverConfig) -> None:
     if not isinstance(config.solver, dfx.AbstractSolver):
         raise ValueError(f"solver={config.solver!r}: must be a diffrax solver object, e.g. diffrax.Kvaerno5()")
     for name in ("rtol", "atol", "dt0", "t_max", "initial_position", "contact_floor"):
@@ -81,7 +81,7 @@ def _check_config(config: SolverConfig) -> None:
 
 
 def _run(n: float, stokes: float, config: SolverConfig, grid: GridConfig, model: Discretisation | None, run_scales=None) -> SimulationResult:
-    _check_config(config)
+    check_config(config)
     if model is None:
         model = discretise(grid, n, stokes)
     forcing = power_law_forcing(model, n, stokes)

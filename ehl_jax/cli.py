@@ -8,6 +8,11 @@ Commands:
     gradient   an objective of the end state (default: the bubble volume) and its gradient
                with respect to n and St (dimensionless) or n, k and V0 (physical), optionally
                checked against central finite differences (--check-fd); writes gradient.json.
+    reproduce  the paper's figures 2 and 3, its table (as printed and in full), converged
+               values with error bars, its first-order scheme beside them and an n-sweep;
+               writes report.md, report.json and PNGs (--quick: a CI-sized preset).
+    sweep      every (n, St) of two lists, batched with jax.vmap; writes sweep.json and
+               sweep.png.
 
 ``main(argv)`` returns the exit code: 0 when the run ends in rebound or contact, 1 when the
 solver reports a failure (the outputs are still written), 2 on bad input (printed as
@@ -169,7 +174,37 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     _add_simulate(sub)
     _add_gradient(sub)
+    _add_reproduce(sub)
+    _add_sweep(sub)
     return parser
+
+
+def _add_reproduce(sub) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="regenerate the paper's figures and table, with converged error bars and its scheme beside them",
+        description="Figure 2 (n = 1, 2, 3, 6 at St = 1000), figure 3, the relative-volume table (as printed and in "
+        "full), time series, a refinement study with error bars, the paper's first-order scheme at its own settings "
+        "and an n-sweep at St = 100, 1000, 10000; writes report.md, report.json and PNGs. The full study takes tens "
+        "of minutes (the paper's scheme on 2000 nodes dominates); --quick runs a coarse preset in about a minute.",
+    )
+    p.add_argument("--quick", action="store_true", help="coarse preset (CI): 64 cells, short baseline, 4-point sweep")
+    p.add_argument("--out", default="reproduce", metavar="DIR", help="output folder (default reproduce)")
+    p.set_defaults(func=_cmd_reproduce)
+
+
+def _cmd_reproduce(args) -> int:
+    from .report import write_report
+    from .reproduce import full_settings, quick_settings, run_study
+
+    study = run_study(quick_settings() if args.quick else full_settings(), log=lambda line: print(line, flush=True))
+    paths = write_report(study, args.out)
+    unsupported = [c["statement"] for c in study["data"]["claims"] if not c["supported"]]
+    print(f"wrote {', '.join(str(p) for p in paths)}")
+    print(f"claims: {len(study['data']['claims']) - len(unsupported)} supported, {len(unsupported)} not"
+          + "".join(f"\n  not supported: {c}" for c in unsupported))
+    print(f"wall {study['data']['wall_s']:.1f} s")
+    return 0
 
 
 def _scene(args):
@@ -472,6 +507,95 @@ def _cmd_gradient(args) -> int:
         data["phi"] = phi
     json_path = write_gradient(Path(args.out), data)
     print(f"wrote {json_path}")
+    return 0 if result.ok else 1
+
+
+def _add_sweep(sub) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="every (n, St) pair of two lists, solved in vmapped batches",
+        description="Run every pair of --n x --stokes (dimensionless) to rebound onset, batches of scenes "
+        "solved together with jax.vmap (split over the local devices when there are several), and write "
+        "DIR/sweep.json (one row per scene, settings, versions) and DIR/sweep.png (bubble volume and dimple "
+        "depth against n, one line per St).",
+    )
+    p.add_argument(
+        "--n", default="1.5,2,3,6", metavar="LIST", help="comma-separated exponents in [1, 16] (default 1.5,2,3,6)"
+    )
+    p.add_argument(
+        "--stokes", default="100,1000", metavar="LIST", help="comma-separated Stokes numbers > 0 (default 100,1000)"
+    )
+    num = _add_numerics(p)
+    num.add_argument("--cells", dest="grid", type=int, default=argparse.SUPPRESS, metavar="N", help="as --grid")
+    num.add_argument("--max-steps", type=int, metavar="M", help="solver step limit per scene (default 4096)")
+    num.add_argument("--batch-size", type=int, metavar="B", help="scenes per vmapped solve (default all)")
+    p.add_argument("--out", default="runs/sweep", metavar="DIR", help="output folder (default runs/sweep)")
+    p.set_defaults(func=_cmd_sweep)
+
+
+def _float_list(flag: str, text: str) -> list[float]:
+    """Comma-separated numbers; ValueError naming ``flag`` otherwise."""
+    items = [item.strip() for item in text.split(",")]
+    if not all(items):
+        raise ValueError(f"{flag} {text!r}: need comma-separated numbers, e.g. {flag} 2,3")
+    try:
+        return [float(item) for item in items]
+    except ValueError:
+        raise ValueError(f"{flag} {text!r}: not all numbers") from None
+
+
+def _sweep_inputs(args):
+    """(exponents, Stokes numbers, grid, config) of ``ehl-jax sweep``; ValueError on bad input."""
+    import dataclasses
+
+    from ehl_jax.sweep import check_exponents, check_stokes_numbers
+
+    exponents = check_exponents(_float_list("--n", args.n), "--n")
+    stokes = check_stokes_numbers(_float_list("--stokes", args.stokes), "--stokes")
+    for flag, value in (("--batch-size", args.batch_size), ("--max-steps", args.max_steps)):
+        if value is not None and value < 1:
+            raise ValueError(f"{flag} {value}: must be >= 1")
+    grid, config = _configs(args)
+    if args.max_steps is not None:
+        config = dataclasses.replace(config, max_steps=args.max_steps)
+    return exponents, stokes, grid, config
+
+
+def _sweep_table(result) -> str:
+    head = f"  {'n':>6} {'St':>8} {'status':<12} {'t_end':>9} {'bubble':>11} {'dimple':>11} {'h_min':>10} steps"
+    rows = [
+        f"  {r['n']:>6g} {r['St']:>8g} {r['status']:<12} {_fmt(r['t_end']):>9} {_fmt(r['bubble_volume']):>11} "
+        f"{_fmt(r['dimple_depth']):>11} {_fmt(r['h_min'], 4):>10} {r['steps']}/{r['steps_rejected']}"
+        for r in result.table()
+    ]
+    failed = [f"failed: n={r.n:g}, St={r.stokes:g}: {r.status} ({r.message})" for r in result.failed]
+    return "\n".join([head, *rows, *failed])
+
+
+def _cmd_sweep(args) -> int:
+    import jax
+
+    from ehl_jax.io import config_to_dict, versions
+    from ehl_jax.sweep import batch_plan, sweep
+    from ehl_jax.sweep_output import plot_sweep, write_sweep
+
+    exponents, stokes, grid, config = _sweep_inputs(args)
+    devices = jax.local_device_count()
+    width, batches = batch_plan(len(exponents) * len(stokes), args.batch_size, devices)
+    print(
+        f"sweeping {len(exponents) * len(stokes)} scenes (n = {','.join(f'{n:g}' for n in exponents)} x St = "
+        f"{','.join(f'{s:g}' for s in stokes)}, N={grid.n_cells}) in {batches} batch(es) of {width} on "
+        f"{devices} device(s); the first batch compiles (~20-40 s)",
+        flush=True,
+    )
+    start = time.perf_counter()
+    result = sweep(exponents, stokes, grid=grid, config=config, batch_size=args.batch_size)
+    wall_s = time.perf_counter() - start
+    print(f"done in {wall_s:.2f} s\n{_sweep_table(result)}")
+    extra = dict(wall_s=wall_s, config=config_to_dict(grid, config), versions=versions())
+    json_path = write_sweep(result, args.out, **extra)
+    png_path = plot_sweep(result, Path(args.out) / "sweep.png")
+    print(f"wrote {json_path}, {png_path.name}")
     return 0 if result.ok else 1
 
 

@@ -21,7 +21,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from .api import _check_config, check_exponent, check_positive
+from .api import check_config, check_exponent, check_positive
 from .discretise import GridConfig, discretise
 from .dynamics import Discretisation, gap, split_state
 from .observables import bubble_volume, dimple_depth
@@ -140,7 +140,7 @@ def _dimensionless_value_and_grad(objective, params, base, model, config, smooth
 
 def _config_for(mode: str, config: SolverConfig | None) -> SolverConfig:
     config = config or SolverConfig()
-    _check_config(config)
+    check_config(config)
     if mode == "forward" and not isinstance(config.adjoint, dfx.ForwardMode):
         config = eqx.tree_at(lambda c: c.adjoint, config, dfx.ForwardMode())
     return config

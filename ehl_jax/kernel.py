@@ -21,7 +21,7 @@ from scipy.special import ellipe, ellipk
 from ._types import CellMatrix
 from .grid import RadialGrid
 
-__all__ = ["disk_displacement", "ring_kernel", "ElasticKernel", "elastic_kernel"]
+__all__ = ["disk_displacement", "ring_kernel_at", "ring_kernel", "ElasticKernel", "elastic_kernel"]
 
 _PREFACTOR = 8.0 / np.pi**2
 
@@ -41,12 +41,18 @@ def disk_displacement(r, a):
     return _PREFACTOR * out
 
 
+def ring_kernel_at(points, faces) -> np.ndarray:
+    """G[i, j]: displacement at radius points[i] of unit pressure on ring [faces[j], faces[j+1]]
+    (numpy, len(points) x (len(faces) - 1)); any points, any increasing faces."""
+    faces = np.asarray(faces, dtype=np.float64)
+    points = np.asarray(points, dtype=np.float64)[:, None]
+    disks = disk_displacement(points, faces[None, :])
+    return disks[:, 1:] - disks[:, :-1]
+
+
 def ring_kernel(grid: RadialGrid) -> np.ndarray:
     """G[i, j]: displacement at centre i of unit pressure on ring j (numpy, N x N)."""
-    faces = np.asarray(grid.faces)
-    centres = np.asarray(grid.centres)[:, None]
-    disks = disk_displacement(centres, faces[None, :])
-    return disks[:, 1:] - disks[:, :-1]
+    return ring_kernel_at(grid.centres, grid.faces)
 
 
 class ElasticKernel(eqx.Module):

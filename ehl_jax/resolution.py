@@ -36,9 +36,11 @@ from .discretise import GridConfig
 from .results import SimulationResult
 from .solve import SolverConfig
 
-__all__ = ["auto_resolution", "DryImpact", "dry_impact", "film_effect_on_rebound_time", "resolve", "DRY_QUANTITIES"]
+__all__ = ["auto_resolution", "DryImpact", "dry_impact", "film_effect_on_rebound_time", "resolve", "uses_dry_shortcut",
+           "DRY_QUANTITIES", "FILM_QUANTITIES"]
 
 DRY_QUANTITIES = ("t_end", "u_center", "contact_radius", "max_force")
+FILM_QUANTITIES = ("bubble_volume", "dimple_depth", "h_min")
 
 
 def _check_accuracy(accuracy) -> float:
@@ -95,10 +97,8 @@ def dry_impact(n, stokes, initial_position: float = 1.0) -> DryImpact:
     )
 
 
-def resolve(n, stokes, accuracy: float = 0.01, quantities=("bubble_volume",)) -> SimulationResult | DryImpact:
-    """The cheapest answer within ``accuracy``: dry contact mechanics when only dry quantities
-    are asked for and the film changes t_end by less than the accuracy, else a simulation on
-    ``auto_resolution``'s grid and tolerances.
+def uses_dry_shortcut(n, stokes, accuracy: float = 0.01, quantities=("bubble_volume",)) -> bool:
+    """Whether ``resolve`` answers from dry contact mechanics (see the module docstring).
 
     The u(0) of blunt tips (n > 2) converges to the dry delta_max much more slowly than t_end
     (still +5 % at n = 6, St = 1e4), so u_center counts as dry only for n <= 2.
@@ -106,13 +106,19 @@ def resolve(n, stokes, accuracy: float = 0.01, quantities=("bubble_volume",)) ->
     n = check_exponent(n)
     stokes = check_positive("stokes", stokes)
     accuracy = _check_accuracy(accuracy)
-    unknown = [q for q in quantities if q not in DRY_QUANTITIES + ("bubble_volume", "dimple_depth", "h_min")]
+    allowed = DRY_QUANTITIES + FILM_QUANTITIES
+    unknown = [q for q in quantities if q not in allowed]
     if unknown:
-        raise ValueError(f"quantities={tuple(quantities)!r}: unknown {unknown}; allowed are "
-                         f"{DRY_QUANTITIES + ('bubble_volume', 'dimple_depth', 'h_min')}")
-    dry_ok = [q for q in DRY_QUANTITIES if q != "u_center" or n <= 2.0]
-    within_map = 1.5 <= n <= 8.0 and 100.0 <= stokes
-    if within_map and all(q in dry_ok for q in quantities) and film_effect_on_rebound_time(stokes) < accuracy:
+        raise ValueError(f"quantities={tuple(quantities)!r}: unknown {unknown}; allowed are {allowed}")
+    dry = [q for q in DRY_QUANTITIES if q != "u_center" or n <= 2.0]
+    within_map = 1.5 <= n <= 8.0 and stokes >= 100.0
+    return within_map and all(q in dry for q in quantities) and film_effect_on_rebound_time(stokes) < accuracy
+
+
+def resolve(n, stokes, accuracy: float = 0.01, quantities=("bubble_volume",)) -> SimulationResult | DryImpact:
+    """The cheapest answer within ``accuracy``: dry contact mechanics when ``uses_dry_shortcut``,
+    else a simulation on ``auto_resolution``'s grid and tolerances."""
+    if uses_dry_shortcut(n, stokes, accuracy, quantities):
         return dry_impact(n, stokes)
     grid, config = auto_resolution(n, stokes, accuracy)
     return simulate_dimensionless(n, stokes, grid=grid, config=config)

@@ -5,7 +5,14 @@ import pytest
 
 import ehl_jax
 from ehl_jax import dry_contact
-from ehl_jax.resolution import DryImpact, auto_resolution, dry_impact, film_effect_on_rebound_time, resolve
+from ehl_jax.resolution import (
+    DryImpact,
+    auto_resolution,
+    dry_impact,
+    film_effect_on_rebound_time,
+    resolve,
+    uses_dry_shortcut,
+)
 
 
 def test_rules_grow_with_stokes_and_accuracy():
@@ -35,9 +42,11 @@ def test_dry_shortcut_matches_dry_contact_and_the_film_bound(default_runs):
     # the film really changes t_end by less than the stated bound (measured 2.7e-3 at St = 1000)
     film = default_runs[2].t_end
     assert abs(film / answer.t_end - 1.0) < film_effect_on_rebound_time(1000.0)
-    # the bubble always needs the film; a tighter accuracy needs the film too
-    assert isinstance(resolve(2.0, 1000.0, 0.05, ("bubble_volume",)), ehl_jax.SimulationResult)
-    assert not isinstance(resolve(2.0, 1000.0, 1e-3, ("t_end",)), DryImpact)
+    # the bubble always needs the film; so do a tighter accuracy, u(0) of a blunt tip, low St
+    assert not uses_dry_shortcut(2.0, 1e5, 0.05, ("bubble_volume",))
+    assert not uses_dry_shortcut(2.0, 1000.0, 1e-3, ("t_end",))
+    assert not uses_dry_shortcut(6.0, 1e5, 0.05, ("u_center",))
+    assert not uses_dry_shortcut(2.0, 10.0, 0.5, ("t_end",))
     with pytest.raises(ValueError, match="quantities"):
-        resolve(2.0, 1000.0, 0.01, ("pressure",))
+        uses_dry_shortcut(2.0, 1000.0, 0.01, ("pressure",))
     assert dry_impact(3.0, 1e4).max_force == pytest.approx(float(dry_contact.force(dry_contact.delta_max(3.0), 3.0)))

@@ -1,0 +1,243 @@
+"""Speed against accuracy: error in bubble volume, h_min and t_end against wall time.
+
+For n = 2 and n = 6 at St = 1000, against a reference from the finest converged run of this
+solver (n = 2: 800 clustered cells, n = 6: 400 cells (800 exceeds the step bound); rtol = atol
+= 1e-7), it times
+
+- this solver: Kvaerno5 over grid size x clustering on/off x tolerance, and Kvaerno3 and
+  ImplicitEuler over grid size x tolerance on the clustered grid;
+- the paper's first-order fixed-step scheme (``ehl_jax.baseline``) on uniform grids over
+  (N, dt) up to its own settings (N = 2000, dt = 1e-3);
+- scipy's Radau on the same discretisation (``benchmarks/radau_baseline.py``) over grid size
+  and tolerance.
+
+Wall time is one run after compilation (compilation reported apart). Per method family the
+Pareto front (no other configuration both faster and more accurate) is drawn, and the
+speed-up of our front over each baseline's front at 1 %, 3 % and 10 % bubble-volume error is
+the ratio of the fastest times reaching that error.
+
+    python benchmarks/speed_accuracy.py --quick     # CI-sized (about a minute)
+    python benchmarks/speed_accuracy.py             # the full chart (tens of minutes)
+
+Writes speed_accuracy.json and speed_accuracy.png under --out.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+import ehl_jax  # noqa: E402
+from _machine import machine_info  # noqa: E402
+from radau_baseline import problem_from_ehl_jax, solve_radau  # noqa: E402
+
+QUANTITIES = ("bubble_volume", "h_min", "t_end")
+THRESHOLDS = (0.01, 0.03, 0.10)
+
+FULL = dict(
+    cases=((2.0, 1000.0), (6.0, 1000.0)),
+    reference_cells={2.0: 800, 6.0: 400},
+    reference_tol=1e-7,
+    ours_cells=(50, 100, 200, 400),
+    ours_tols=(1e-3, 1e-4, 1e-5, 1e-6),
+    other_solvers=("kvaerno3", "implicit_euler"),
+    other_tols=(1e-4, 1e-5),
+    paper=((250, 4e-3), (500, 2e-3), (500, 1e-3), (1000, 1e-3), (2000, 1e-3)),
+    radau_cells=(100, 200, 400),
+    radau_tols=(1e-4, 1e-5, 1e-6),
+)
+QUICK = dict(
+    cases=((2.0, 1000.0),),
+    reference_cells={2.0: 128},
+    reference_tol=1e-6,
+    ours_cells=(32, 64),
+    ours_tols=(1e-4, 1e-5),
+    other_solvers=("kvaerno3",),
+    other_tols=(1e-4,),
+    paper=((100, 1e-2), (200, 5e-3)),
+    radau_cells=(64,),
+    radau_tols=(1e-4,),
+)
+
+
+def _timed(fn):
+    start = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - start
+
+
+def _errors(values: dict, reference: dict) -> dict:
+    out = {}
+    for q in QUANTITIES:
+        v = values.get(q)
+        ok = v is not None and math.isfinite(v)
+        out[f"{q}_error"] = abs(v / reference[q] - 1.0) if ok else None
+    return out
+
+
+def run_ours(n, stokes, cells, clustered, solver, tol, max_steps=4096) -> dict:
+    grid = ehl_jax.GridConfig(n_cells=cells, clustered=clustered)
+    config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(solver), rtol=tol, atol=tol, max_steps=max_steps)
+    model = ehl_jax.discretise(grid, n, stokes)
+    _, first = _timed(lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model))
+    result, wall = _timed(lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model))
+    return {"method": "ehl_jax", "solver": solver, "cells": cells, "clustered": clustered, "tol": tol,
+            "wall_s": wall, "compile_s": max(first - wall, 0.0), "status": result.status,
+            "steps": result.steps_accepted + result.steps_rejected,
+            **{q: float(getattr(result, q)) if result.ok else None for q in QUANTITIES}}
+
+
+def run_paper(n, stokes, cells, dt) -> dict:
+    model = ehl_jax.baseline.baseline_model(cells)
+    warm = ehl_jax.BaselineConfig(n_intervals=cells, dt=dt, max_steps=2)
+    _, first = _timed(lambda: ehl_jax.simulate_baseline(n, stokes, config=warm, model=model))
+    config = ehl_jax.BaselineConfig(n_intervals=cells, dt=dt)
+    result, wall = _timed(lambda: ehl_jax.simulate_baseline(n, stokes, config=config, model=model))
+    return {"method": "paper_scheme", "solver": "first-order fixed step", "cells": cells, "clustered": False, "dt": dt,
+            "wall_s": wall, "compile_s": first, "status": result.status, "steps": result.steps,
+            **{q: float(getattr(result, q)) if result.ok else None for q in QUANTITIES}}
+
+
+def run_radau(n, stokes, cells, tol) -> dict:
+    model = ehl_jax.discretise(ehl_jax.GridConfig(n_cells=cells), n, stokes)
+    problem = problem_from_ehl_jax(n, stokes, cells, model=model)
+    res = solve_radau(problem, rtol=tol, atol=tol)
+    ok = res.status in ("rebound", "contact")
+    values = {"bubble_volume": res.bubble_volume, "h_min": res.h_min, "t_end": res.t_end}
+    return {"method": "radau", "solver": "scipy Radau", "cells": cells, "clustered": True, "tol": tol,
+            "wall_s": res.wall_s, "compile_s": 0.0, "status": res.status, "steps": res.steps,
+            **{q: float(values[q]) if ok else None for q in QUANTITIES}}
+
+
+def pareto(rows: list[dict], quantity: str = "bubble_volume") -> list[dict]:
+    """Rows not dominated in (wall time, error): sorted by time, each more accurate than all faster."""
+    key = f"{quantity}_error"
+    usable = sorted((r for r in rows if r.get(key) is not None), key=lambda r: r["wall_s"])
+    front, best = [], math.inf
+    for r in usable:
+        if r[key] < best:
+            front.append(r)
+            best = r[key]
+    return front
+
+
+def fastest_within(front: list[dict], threshold: float, quantity: str = "bubble_volume"):
+    times = [r["wall_s"] for r in front if r[f"{quantity}_error"] <= threshold]
+    return min(times) if times else None
+
+
+def speedups(rows: list[dict]) -> dict:
+    ours = pareto([r for r in rows if r["method"] == "ehl_jax"])
+    out = {}
+    for other in ("paper_scheme", "radau"):
+        front = pareto([r for r in rows if r["method"] == other])
+        entry = {}
+        for threshold in THRESHOLDS:
+            t_ours, t_other = fastest_within(ours, threshold), fastest_within(front, threshold)
+            entry[f"{threshold:g}"] = {
+                "ours_s": t_ours, "baseline_s": t_other,
+                "speedup": t_other / t_ours if t_ours and t_other else None,
+                "note": None if t_other else "the baseline never reached this error in the runs made",
+            }
+        out[other] = entry
+    return out
+
+
+def plot(cases: list[dict], path: Path) -> None:
+    fig, axes = plt.subplots(1, len(cases), figsize=(6.2 * len(cases), 4.8), squeeze=False)
+    styles = {("ehl_jax", True): ("C0", "o", "ours, clustered"), ("ehl_jax", False): ("C2", "^", "ours, uniform"),
+              ("paper_scheme", False): ("C3", "s", "paper's scheme (uniform, fixed dt)"),
+              ("radau", True): ("C1", "D", "scipy Radau, same grid")}
+    for ax, case in zip(axes[0], cases):
+        rows = case["rows"]
+        for (method, clustered), (color, marker, label) in styles.items():
+            sel = [r for r in rows if r["method"] == method and r["clustered"] == clustered and r["bubble_volume_error"] is not None]
+            ax.loglog([r["wall_s"] for r in sel], [max(r["bubble_volume_error"], 1e-7) for r in sel], marker,
+                      color=color, mfc="none", alpha=0.7, label=label)
+        for method, color in (("ehl_jax", "C0"), ("paper_scheme", "C3"), ("radau", "C1")):
+            front = pareto([r for r in rows if r["method"] == method])
+            ax.loglog([r["wall_s"] for r in front], [max(r["bubble_volume_error"], 1e-7) for r in front], "-", color=color)
+        for threshold in THRESHOLDS:
+            ax.axhline(threshold, color="0.8", lw=0.6, ls=":")
+        ax.set(xlabel="wall time after compilation [s]", ylabel="relative error of the bubble volume",
+               title=f"n = {case['n']:g}, St = {case['stokes']:g} (lines: Pareto fronts)")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def run_case(n, stokes, preset, log) -> dict:
+    ref_cells = preset["reference_cells"][n]
+    ref = run_ours(n, stokes, ref_cells, True, "kvaerno5", preset["reference_tol"], max_steps=16384)
+    log(f"n = {n:g}: reference N = {ref_cells}, tol {preset['reference_tol']:g}: {ref['status']}, "
+        f"volume {ref['bubble_volume']}, {ref['wall_s']:.1f} s")
+    reference = {q: ref[q] for q in QUANTITIES}
+    rows = []
+
+    def add(row):
+        row.update(_errors(row, reference))
+        rows.append(row)
+        err = row["bubble_volume_error"]
+        log(f"  {row['method']:12s} {row['solver']:22s} N={row['cells']:5d} clustered={row['clustered']!s:5s} "
+            f"{'tol' if 'tol' in row else 'dt'}={row.get('tol', row.get('dt')):g}: {row['status']:9s} "
+            f"err={'-' if err is None else f'{err:.2e}'} {row['wall_s']:.3f} s")
+
+    for cells in preset["ours_cells"]:
+        for clustered in (True, False):
+            for tol in preset["ours_tols"]:
+                add(run_ours(n, stokes, cells, clustered, "kvaerno5", tol))
+        for solver in preset["other_solvers"]:
+            for tol in preset["other_tols"]:
+                add(run_ours(n, stokes, cells, True, solver, tol))
+    for cells in preset["radau_cells"]:
+        for tol in preset["radau_tols"]:
+            add(run_radau(n, stokes, cells, tol))
+    for cells, dt in preset["paper"]:
+        add(run_paper(n, stokes, cells, dt))
+    return {"n": n, "stokes": stokes, "reference": ref, "rows": rows, "speedups": speedups(rows),
+            "fronts": {m: [{k: r[k] for k in ("solver", "cells", "clustered", "wall_s", "bubble_volume_error")}
+                           for r in pareto([r for r in rows if r["method"] == m])]
+                       for m in ("ehl_jax", "paper_scheme", "radau")}}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="CI-sized preset")
+    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"))
+    args = parser.parse_args(argv)
+    preset = QUICK if args.quick else FULL
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    cases = [run_case(n, stokes, preset, lambda s: print(s, flush=True)) for n, stokes in preset["cases"]]
+    for case in cases:
+        for method, entry in case["speedups"].items():
+            parts = [f"{t}: {v['speedup']:.3g}x" if v["speedup"] else f"{t}: -" for t, v in entry.items()]
+            print(f"n = {case['n']:g}: speed-up of our front over {method}: " + ", ".join(parts))
+    data = {"preset": "quick" if args.quick else "full", "machine": machine_info(), "cases": cases,
+            "wall_s": time.perf_counter() - started}
+    (out / "speed_accuracy.json").write_text(json.dumps(data, indent=1, default=lambda x: None))
+    plot(cases, out / "speed_accuracy.png")
+    print(f"wrote {out / 'speed_accuracy.json'} and speed_accuracy.png ({data['wall_s']:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
