@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import math
 import os
 import platform
 import subprocess
+import time
 from pathlib import Path
 
 import diffrax
@@ -46,3 +48,18 @@ def machine_info() -> dict:
         "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
         "load_average_at_start": os.getloadavg() if hasattr(os, "getloadavg") else None,
     }
+
+
+def timed(fn):
+    """(fn(), wall seconds)."""
+    start = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - start
+
+
+def finite_or_none(x):
+    """float for JSON: None for None, NaN and inf."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None

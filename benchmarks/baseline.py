@@ -31,7 +31,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -43,7 +42,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info  # noqa: E402
+from _machine import machine_info, finite_or_none, timed  # noqa: E402
 from ehl_jax.baseline import BaselineConfig, baseline_model, build_result, march, march_arguments  # noqa: E402
 
 FIELDS = ("bubble_volume", "dimple_depth", "h_min", "t_end", "u_center")
@@ -52,17 +51,6 @@ FULL = dict(shapes=(2.0, 3.0, 6.0), settings=((500, 1e-3), (1000, 1e-3), (2000, 
 # quick: reference and "default" on one grid (one compile of the main solver), tolerances apart
 QUICK = dict(shapes=(2.0,), settings=((64, 1e-2), (128, 1e-2), (128, 5e-3)),
              reference_cells={2.0: 100}, reference_tol=1e-6, default=(100, 1e-4))
-
-
-def _timed(fn):
-    start = time.perf_counter()
-    out = fn()
-    return out, time.perf_counter() - start
-
-
-def _finite_or_none(x):
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def _errors(row: dict, reference: dict) -> dict:
@@ -80,14 +68,14 @@ def run_main_solver(n, stokes, n_cells, tol) -> dict:
     """Main solver (clustered grid, Kvaerno5): first call, then a timed second call."""
     grid = ehl_jax.GridConfig(n_cells=n_cells)
     config = ehl_jax.SolverConfig(rtol=tol, atol=tol)
-    model, setup_s = _timed(lambda: jax.block_until_ready(ehl_jax.discretise(grid, n, stokes)))
+    model, setup_s = timed(lambda: jax.block_until_ready(ehl_jax.discretise(grid, n, stokes)))
 
     def call():
         return ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model)
 
-    _, first_s = _timed(call)
-    result, run_s = _timed(call)
-    row = {f: _finite_or_none(getattr(result, f)) for f in FIELDS}
+    _, first_s = timed(call)
+    result, run_s = timed(call)
+    row = {f: finite_or_none(getattr(result, f)) for f in FIELDS}
     row.update(method="ehl_jax", n=n, stokes=stokes, n_cells=n_cells, rtol=tol, atol=tol, status=result.status,
                setup_s=setup_s, first_call_s=first_s, run_s=run_s, compile_s=first_s - run_s,
                steps_accepted=result.steps_accepted, steps_rejected=result.steps_rejected,
@@ -99,10 +87,10 @@ def run_baseline(n, stokes, n_intervals, dt, model) -> dict:
     """One baseline run: compile (AOT, per N) and run timed apart."""
     config = BaselineConfig(n_intervals=n_intervals, dt=dt)
     args = march_arguments(model, n, stokes, config)
-    compiled, compile_s = _timed(lambda: march.lower(*args).compile())
-    raw, run_s = _timed(lambda: jax.block_until_ready(compiled(*args)))
+    compiled, compile_s = timed(lambda: march.lower(*args).compile())
+    raw, run_s = timed(lambda: jax.block_until_ready(compiled(*args)))
     result = build_result(raw, model, n, stokes, config)
-    row = {f: _finite_or_none(getattr(result, f)) for f in FIELDS}
+    row = {f: finite_or_none(getattr(result, f)) for f in FIELDS}
     row.update(method="baseline", n=n, stokes=stokes, n_intervals=n_intervals, dr=config.r_out / n_intervals, dt=dt,
                status=result.status, message=result.message, ok=result.ok, compile_s=compile_s, run_s=run_s,
                steps=result.steps, ramp_steps=result.ramp_steps, r_rim=result.r_rim,
@@ -269,7 +257,7 @@ def main(argv=None) -> int:
 
     models, setup = {}, {}
     for n_intervals in sorted({s[0] for s in preset["settings"]}):
-        models[n_intervals], setup[n_intervals] = _timed(lambda: jax.block_until_ready(baseline_model(n_intervals)))
+        models[n_intervals], setup[n_intervals] = timed(lambda: jax.block_until_ready(baseline_model(n_intervals)))
 
     report = {}
     for n in shapes:

@@ -45,18 +45,12 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info  # noqa: E402
+from _machine import machine_info, timed  # noqa: E402
 from ehl_jax.sweep import solve_batch, stack  # noqa: E402
 
 FULL = dict(exponents=(1.5, 2.0, 3.0, 6.0), stokes=(100.0, 300.0, 1000.0, 3000.0), cells=(100, 200), repeats=3,
             group_width=4)
 QUICK = dict(exponents=(2.0, 3.0), stokes=(100.0, 1000.0), cells=(32,), repeats=5, group_width=0)
-
-
-def _timed(fn):
-    start = time.perf_counter()
-    out = jax.block_until_ready(fn())
-    return out, time.perf_counter() - start
 
 
 def build_scenes(exponents, stokes_numbers, cells):
@@ -115,7 +109,7 @@ def _groups(scenes, width: int) -> list[list[int]]:
 
 def run(exponents, stokes_numbers, cells, repeats, group_width) -> dict:
     config = ehl_jax.SolverConfig()
-    (scenes, forcings, models), setup_s = _timed(lambda: build_scenes(exponents, stokes_numbers, cells))
+    (scenes, forcings, models), setup_s = timed(lambda: build_scenes(exponents, stokes_numbers, cells))
     stacked = (stack(forcings), stack(models))
     groups = _groups(scenes, group_width) if 1 < group_width < len(scenes) else []
     grouped = [(stack([forcings[i] for i in g]), stack([models[i] for i in g])) for g in groups]
@@ -124,25 +118,25 @@ def run(exponents, stokes_numbers, cells, repeats, group_width) -> dict:
     def all_grouped():
         return [solve_batch(*inputs, config) for inputs in grouped]
 
-    batched, batch_first = _timed(lambda: solve_batch(*stacked, config))
-    _, batch_second = _timed(lambda: solve_batch(*stacked, config))
+    batched, batch_first = timed(lambda: solve_batch(*stacked, config))
+    _, batch_second = timed(lambda: solve_batch(*stacked, config))
     print(f"  batch of {len(scenes)}: first call {batch_first:.2f} s, second {batch_second:.2f} s", flush=True)
     group_first = group_second = None
     if grouped:
-        _, group_first = _timed(lambda: solve_batch(*grouped[0], config))
-        _, group_second = _timed(lambda: solve_batch(*grouped[0], config))
+        _, group_first = timed(lambda: solve_batch(*grouped[0], config))
+        _, group_second = timed(lambda: solve_batch(*grouped[0], config))
         print(f"  batch of {group_width}: first call {group_first:.2f} s, second {group_second:.2f} s", flush=True)
-    _, single_first = _timed(lambda: ehl_jax.solve(forcings[0], models[0], config))
-    _, single_second = _timed(lambda: ehl_jax.solve(forcings[0], models[0], config))
+    _, single_first = timed(lambda: ehl_jax.solve(forcings[0], models[0], config))
+    _, single_second = timed(lambda: ehl_jax.solve(forcings[0], models[0], config))
     print(f"  one scene: first call {single_first:.2f} s, second {single_second:.2f} s", flush=True)
 
     batch_s, group_s, serial_s = [], [], []
     singles = None
     for k in range(repeats):
-        batch_s.append(_timed(lambda: solve_batch(*stacked, config))[1])
+        batch_s.append(timed(lambda: solve_batch(*stacked, config))[1])
         if grouped:
-            group_s.append(_timed(all_grouped)[1])
-        singles, dt = _timed(lambda: one_by_one(forcings, models, config))
+            group_s.append(timed(all_grouped)[1])
+        singles, dt = timed(lambda: one_by_one(forcings, models, config))
         serial_s.append(dt)
         line = f"  repeat {k + 1}/{repeats}: batch {batch_s[-1]:.3f} s, one by one {serial_s[-1]:.3f} s"
         if grouped:

@@ -39,7 +39,7 @@ def main(argv=None):
     parser.add_argument("--out", default="benchmarks/results")
     args = parser.parse_args(argv)
     shapes = (2.0,) if args.quick else (2.0, 3.0, 6.0)
-    grids = (64, 128) if args.quick else (100, 200, 400, 800)
+    grids = (32, 64) if args.quick else (100, 200, 400, 800)
     tols = (1e-4, 1e-5) if args.quick else (1e-4, 1e-5, 1e-6, 1e-7)
     fine_tol = tols[-1]
     fine_grid = grids[-2] if not args.quick else grids[-1]
@@ -47,7 +47,7 @@ def main(argv=None):
     for n in shapes:
         grid_rows = [run(n, 1000.0, g, fine_tol) for g in grids]
         tol_rows = [run(n, 1000.0, fine_grid, t) for t in tols]
-        default = run(n, 1000.0, 200, 1e-5)
+        default = run(n, 1000.0, 48 if args.quick else 200, 1e-5)
         reference = grid_rows[-1]
         errors = {f: abs(default[f] / reference[f] - 1) for f in ("bubble_volume", "dimple_depth", "h_min")}
         errors["t_end"] = abs(default["t_end"] - reference["t_end"])

@@ -34,7 +34,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import math  # noqa: E402
 import resource  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -47,7 +46,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info  # noqa: E402
+from _machine import machine_info, finite_or_none, timed  # noqa: E402
 
 PRESETS = {
     "full": dict(cells=(50, 100, 200, 400, 800), stokes=(1e2, 1e3, 1e4, 1e5), repeats=3, big_repeats=2, big_cells=800),
@@ -58,19 +57,6 @@ SWEEP_CELLS = 200
 FIT_FROM = 200
 
 
-def _timed(fn):
-    start = time.perf_counter()
-    out = fn()
-    return out, time.perf_counter() - start
-
-
-def _num(x):
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
 def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: kilobytes
 
@@ -78,7 +64,7 @@ def peak_rss_mib() -> float:
 def memory_analysis(forcing, model, config) -> tuple[dict | None, float | None]:
     """XLA's buffer sizes of the ahead-of-time compiled solve, and that compile's time."""
     try:
-        compiled, seconds = _timed(lambda: ehl_jax.solve.lower(forcing, model, config).compile())
+        compiled, seconds = timed(lambda: ehl_jax.solve.lower(forcing, model, config).compile())
         compiled = getattr(compiled, "compiled", compiled)  # equinox's Compiled wraps jax's
         stats = compiled.memory_analysis()
     except Exception as exc:  # noqa: BLE001 - backends without the analysis
@@ -98,7 +84,7 @@ def bench(n, stokes, n_cells, repeats, model=None, with_memory=True) -> dict:
     config = ehl_jax.SolverConfig()
     setup = None
     if model is None:
-        model, setup = _timed(lambda: jax.block_until_ready(ehl_jax.discretise(grid, n, stokes)))
+        model, setup = timed(lambda: jax.block_until_ready(ehl_jax.discretise(grid, n, stokes)))
     forcing = ehl_jax.power_law_forcing(model, n, stokes)
 
     def solve():
@@ -107,10 +93,10 @@ def bench(n, stokes, n_cells, repeats, model=None, with_memory=True) -> dict:
     rss0 = peak_rss_mib()
     # the ahead-of-time compile first, while nothing of this shape is cached: a clean compile time
     memory, aot_compile = memory_analysis(forcing, model, config) if with_memory else (None, None)
-    trajectory, first = _timed(solve)
-    times = [_timed(solve)[1] for _ in range(max(1, repeats))]
-    result, end_to_end = _timed(lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model))
-    end_to_end = min(end_to_end, _timed(lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model))[1])
+    trajectory, first = timed(solve)
+    times = [timed(solve)[1] for _ in range(max(1, repeats))]
+    result, end_to_end = timed(lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model))
+    end_to_end = min(end_to_end, timed(lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model))[1])
     best = min(times)
     attempted = result.steps_accepted + result.steps_rejected
     return {
@@ -131,7 +117,7 @@ def bench(n, stokes, n_cells, repeats, model=None, with_memory=True) -> dict:
         "message": result.message,
         "ok": result.ok,
         "t_end": result.t_end,
-        "bubble_volume": _num(result.bubble_volume),
+        "bubble_volume": finite_or_none(result.bubble_volume),
         "h_min": result.h_min,
         "memory": memory,
         "peak_rss_mib_before": rss0,

@@ -30,7 +30,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -42,23 +41,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/ (radau_b
 import jax  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info  # noqa: E402
+from _machine import machine_info, finite_or_none, timed  # noqa: E402
 from radau_baseline import check_against_ehl_jax, problem_from_ehl_jax, solve_radau  # noqa: E402
 
 SOLVERS = ("kvaerno5", "kvaerno3", "implicit_euler")
 FULL_CELLS = (100, 200, 400, 800)
 QUICK_CELLS = (64, 128)
-
-
-def _timed(fn):
-    start = time.perf_counter()
-    out = fn()
-    return out, time.perf_counter() - start
-
-
-def _finite_or_none(x):
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def bench_ehl_jax(n, stokes, n_cells, solver_name, model, setup_s, rtol, atol, repeats) -> dict:
@@ -69,16 +57,16 @@ def bench_ehl_jax(n, stokes, n_cells, solver_name, model, setup_s, rtol, atol, r
     def call():
         return ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model)
 
-    result, first = _timed(call)
+    result, first = timed(call)
     times = []
     for _ in range(max(1, repeats)):
-        result, dt = _timed(call)
+        result, dt = timed(call)
         times.append(dt)
     # the jitted solve alone (same compiled function; no result assembly, no eager observables)
     forcing = ehl_jax.power_law_forcing(model, n, stokes)
     solve_times = []
     for _ in range(max(1, repeats)):
-        _, dt = _timed(lambda: jax.block_until_ready(ehl_jax.solve(forcing, model, config)))
+        _, dt = timed(lambda: jax.block_until_ready(ehl_jax.solve(forcing, model, config)))
         solve_times.append(dt)
     return {
         "method": "ehl_jax",
@@ -100,7 +88,7 @@ def bench_ehl_jax(n, stokes, n_cells, solver_name, model, setup_s, rtol, atol, r
         "message": result.message,
         "ok": result.ok,
         "t_end": result.t_end,
-        "bubble_volume": _finite_or_none(result.bubble_volume),
+        "bubble_volume": finite_or_none(result.bubble_volume),
         "h_min": result.h_min,
         "u_center": result.u_center,
         "energy_error": result.energy_error,
@@ -253,7 +241,7 @@ def main(argv=None) -> int:
     last_radau = None  # (N, seconds) of the last Radau run, to predict the next one
     wall_start = time.perf_counter()
     for n_cells in sorted(cells):
-        model, setup_s = _timed(lambda: jax.block_until_ready(
+        model, setup_s = timed(lambda: jax.block_until_ready(
             ehl_jax.discretise(ehl_jax.GridConfig(n_cells=n_cells), args.n, args.stokes)))
         for solver_name in args.solvers:
             row = bench_ehl_jax(args.n, args.stokes, n_cells, solver_name, model, setup_s, args.rtol, args.atol, repeats)

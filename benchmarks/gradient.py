@@ -55,7 +55,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info  # noqa: E402
+from _machine import machine_info, finite_or_none  # noqa: E402
 from ehl_jax import gradients  # noqa: E402
 
 SCENE_BASE = dict(n=3.0, approach_speed=0.05, mass=1.7e-3, e_star=1.4e6, viscosity=1.81e-5)
@@ -64,11 +64,6 @@ WRT_PHYSICAL = ("n", "k", "approach_speed")
 WRT_DIMENSIONLESS = ("n", "stokes")
 TARGET_RATIO = 4.0
 TARGET_COMPILE_S = 60.0
-
-
-def _finite_or_none(x):
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def _peak_rss_mb() -> float:
@@ -172,11 +167,11 @@ def memory_dimensionless(n, stokes, grid, objective, wrt, mode) -> dict:
 def _summary(out) -> dict:
     """value / gradient / status of a SimulationResult or a GradientResult."""
     if isinstance(out, gradients.GradientResult):
-        return {"value": _finite_or_none(out.value), "gradient": {k: _finite_or_none(v) for k, v in out.gradient.items()},
+        return {"value": finite_or_none(out.value), "gradient": {k: finite_or_none(v) for k, v in out.gradient.items()},
                 "status": out.status, "ok": out.ok}
     physical = getattr(out, "bubble_volume_physical", None)  # exact bubble volume [m^3] of a physical scene
-    return {"value": _finite_or_none(physical if physical is not None else out.bubble_volume),
-            "bubble_volume": _finite_or_none(out.bubble_volume), "status": out.status, "ok": out.ok,
+    return {"value": finite_or_none(physical if physical is not None else out.bubble_volume),
+            "bubble_volume": finite_or_none(out.bubble_volume), "status": out.status, "ok": out.ok,
             "steps_accepted": out.steps_accepted, "steps_rejected": out.steps_rejected}
 
 

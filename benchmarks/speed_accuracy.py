@@ -44,7 +44,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info  # noqa: E402
+from _machine import machine_info, timed  # noqa: E402
 from radau_baseline import problem_from_ehl_jax, solve_radau  # noqa: E402
 
 QUANTITIES = ("bubble_volume", "h_min", "t_end")
@@ -67,19 +67,13 @@ QUICK = dict(
     reference_cells={2.0: 128},
     reference_tol=1e-6,
     ours_cells=(32, 64),
-    ours_tols=(1e-4, 1e-5),
+    ours_tols=(1e-4,),
     other_solvers=("kvaerno3",),
     other_tols=(1e-4,),
-    paper=((100, 1e-2), (200, 5e-3)),
+    paper=((100, 1e-2),),
     radau_cells=(64,),
     radau_tols=(1e-4,),
 )
-
-
-def _timed(fn):
-    start = time.perf_counter()
-    out = fn()
-    return out, time.perf_counter() - start
 
 
 def _errors(values: dict, reference: dict) -> dict:
@@ -95,8 +89,8 @@ def run_ours(n, stokes, cells, clustered, solver, tol, max_steps=4096) -> dict:
     grid = ehl_jax.GridConfig(n_cells=cells, clustered=clustered)
     config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(solver), rtol=tol, atol=tol, max_steps=max_steps)
     model = ehl_jax.discretise(grid, n, stokes)
-    _, first = _timed(lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model))
-    result, wall = _timed(lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model))
+    _, first = timed(lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model))
+    result, wall = timed(lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model))
     return {"method": "ehl_jax", "solver": solver, "cells": cells, "clustered": clustered, "tol": tol,
             "wall_s": wall, "compile_s": max(first - wall, 0.0), "status": result.status,
             "steps": result.steps_accepted + result.steps_rejected,
@@ -106,9 +100,9 @@ def run_ours(n, stokes, cells, clustered, solver, tol, max_steps=4096) -> dict:
 def run_paper(n, stokes, cells, dt) -> dict:
     model = ehl_jax.baseline.baseline_model(cells)
     warm = ehl_jax.BaselineConfig(n_intervals=cells, dt=dt, max_steps=2)
-    _, first = _timed(lambda: ehl_jax.simulate_baseline(n, stokes, config=warm, model=model))
+    _, first = timed(lambda: ehl_jax.simulate_baseline(n, stokes, config=warm, model=model))
     config = ehl_jax.BaselineConfig(n_intervals=cells, dt=dt)
-    result, wall = _timed(lambda: ehl_jax.simulate_baseline(n, stokes, config=config, model=model))
+    result, wall = timed(lambda: ehl_jax.simulate_baseline(n, stokes, config=config, model=model))
     return {"method": "paper_scheme", "solver": "first-order fixed step", "cells": cells, "clustered": False, "dt": dt,
             "wall_s": wall, "compile_s": first, "status": result.status, "steps": result.steps,
             **{q: float(getattr(result, q)) if result.ok else None for q in QUANTITIES}}

@@ -49,7 +49,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info  # noqa: E402
+from _machine import machine_info, finite_or_none, timed  # noqa: E402
 from ehl_jax.dynamics import join_state  # noqa: E402
 from ehl_jax.results import build_result  # noqa: E402
 from ehl_jax.solve import solver_message  # noqa: E402
@@ -76,20 +76,6 @@ PRESETS = {
         probe_n=8.0, probe_r_out=(6.0, 3.0), probe_stokes=(1e3,), probe_cells=64,
     ),
 }
-
-
-def _timed(fn):
-    start = time.perf_counter()
-    out = fn()
-    return out, time.perf_counter() - start
-
-
-def _num(x):
-    """float for JSON: None for NaN/inf."""
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def _exception_row(exc: BaseException) -> dict:
@@ -172,7 +158,7 @@ def explicit_run(n, stokes, cls, n_cells, model, forcing, cap, x_stab, ref, dt0)
     max_steps: the status says max_steps although no step count would do."""
     kwargs = {} if dt0 is None else {"dt0": dt0}
     config = ehl_jax.SolverConfig(solver=cls(), max_steps=cap, **kwargs)
-    result, wall = _timed(lambda: ehl_jax.simulate_dimensionless(
+    result, wall = timed(lambda: ehl_jax.simulate_dimensionless(
         n, stokes, config=config, grid=ehl_jax.GridConfig(n_cells=n_cells), model=model))
     spec = spectrum(_state_from_result(result, forcing), forcing, model, stokes)
     predicted = result.t_end * spec["lambda_max_abs"] / x_stab
@@ -212,7 +198,7 @@ def explicit_study(preset, log) -> dict:
             # the implicit reference run to rebound, and lambda_max along its trajectory
             ref = {"n_cells": n_cells, "stokes": stokes}
             try:
-                result, wall = _timed(lambda: ehl_jax.simulate_dimensionless(
+                result, wall = timed(lambda: ehl_jax.simulate_dimensionless(
                     n, stokes, grid=ehl_jax.GridConfig(n_cells=n_cells), model=model))
                 states = _states_from_series(result.series, forcing) + [(result.t_end, _state_from_result(result, forcing))]
                 lams = [spectrum(y, forcing, model, stokes)["lambda_max_abs"] for _, y in states]
@@ -315,17 +301,17 @@ def failure_kind(row) -> str | None:
 def run_cell(n, stokes, solver_name, grid, cap) -> dict:
     row = {"solver": solver_name, "n": n, "stokes": stokes, "n_cells": grid.n_cells, "max_steps": cap}
     try:
-        model, setup = _timed(lambda: jax.block_until_ready(ehl_jax.discretise(grid, n, stokes)))
+        model, setup = timed(lambda: jax.block_until_ready(ehl_jax.discretise(grid, n, stokes)))
         config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(solver_name), max_steps=cap)
         # what simulate_dimensionless does, timed in two parts: the jitted solve, then the result's
         # assembly (eager; it re-traces whenever the number of saved states changes)
         forcing = ehl_jax.power_law_forcing(model, n, stokes)
-        trajectory, wall = _timed(lambda: jax.block_until_ready(ehl_jax.solve(forcing, model, config)))
-        result, assembly = _timed(lambda: build_result(trajectory, forcing, model, n, config.initial_position))
+        trajectory, wall = timed(lambda: jax.block_until_ready(ehl_jax.solve(forcing, model, config)))
+        result, assembly = timed(lambda: build_result(trajectory, forcing, model, n, config.initial_position))
         row.update(status=result.status, message=result.message, ok=result.ok, run_s=wall, assembly_s=assembly, setup_s=setup,
                    r_out_used=model.grid.r_out,
-                   t_end=_num(result.t_end), h_min=_num(result.h_min), bubble_volume=_num(result.bubble_volume),
-                   r_rim=_num(result.r_rim), u_center=_num(result.u_center), energy_error=_num(result.energy_error),
+                   t_end=finite_or_none(result.t_end), h_min=finite_or_none(result.h_min), bubble_volume=finite_or_none(result.bubble_volume),
+                   r_rim=finite_or_none(result.r_rim), u_center=finite_or_none(result.u_center), energy_error=finite_or_none(result.energy_error),
                    steps_accepted=result.steps_accepted, steps_rejected=result.steps_rejected,
                    diffrax_result=solver_message(trajectory.solver_result),
                    flags=_flags(result, cap))
@@ -388,7 +374,7 @@ def implicit_map(preset, log) -> dict:
         second = run_cell(2.0, 1000.0, solver_name, grid, cap)
         compiles[solver_name] = {"first_s": first.get("run_s"), "second_s": second.get("run_s"),
                                  "compile_s": (first["run_s"] - second["run_s"]) if "run_s" in first and "run_s" in second else None}
-        log(f"  {solver_name}: compile ~{_num(compiles[solver_name]['compile_s']) or float('nan'):.1f}s")
+        log(f"  {solver_name}: compile ~{finite_or_none(compiles[solver_name]['compile_s']) or float('nan'):.1f}s")
         for n in preset["map_n"]:
             for stokes in preset["map_stokes"]:
                 row = run_cell(n, stokes, solver_name, grid, cap)
@@ -444,7 +430,7 @@ def grid_study(preset, log) -> dict:
                     rel = abs(row["bubble_volume"] - ref["bubble_volume"]) / denom if denom > 0 else (0.0 if row["bubble_volume"] == 0 else math.inf)
                 else:
                     rel = None
-                row["bubble_rel_err_vs_reference"] = _num(rel)
+                row["bubble_rel_err_vs_reference"] = finite_or_none(rel)
                 row["passes"] = bool(positive and row.get("ok") and rel is not None and rel <= 0.05)
                 row["same_status_as_reference"] = row.get("status") == ref.get("status")
                 passes[n_cells] = row["passes"]

@@ -1,0 +1,52 @@
+"""Every benchmark script's --quick preset runs and writes its JSON (so the scripts cannot rot).
+
+They run in this process, one after another, so they share JAX's compilation cache. Their
+numbers are not checked here: speed is measured in the scripts, never asserted in tests.
+"""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+SCRIPTS = {
+    "forward": "forward.json",
+    "convergence": "convergence_quick.json",
+    "gradient": "gradient.json",
+    "gradient_sweep": "gradient_sweep.json",
+    "gradient_fd_table": "gradient_fd_table_quick.json",
+    "baseline": "baseline_quick.json",
+    "speed_accuracy": "speed_accuracy.json",
+    "stability": "stability.json",
+    "cost": "cost.json",
+    "batch": "batch.json",
+    "family_scan": "family_scan.json",
+    "auto_resolution": "auto_resolution.json",
+}
+
+# smaller still than the scripts' own quick presets, where they take the options
+EXTRA = {"forward": ("--cells", "32", "48", "--repeats", "1")}
+
+
+def _load(name):
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        spec = importlib.util.spec_from_file_location(f"benchmark_{name}", BENCHMARKS / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+
+
+@pytest.mark.parametrize("name", sorted(SCRIPTS))
+def test_quick_preset_writes_json(name, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    module = _load(name)
+    code = module.main(["--quick", "--out", str(tmp_path), *EXTRA.get(name, ())])
+    assert code in (0, None)
+    data = json.loads((tmp_path / SCRIPTS[name]).read_text())
+    assert data
