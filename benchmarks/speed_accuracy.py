@@ -120,9 +120,11 @@ def run_radau(n, stokes, cells, tol) -> dict:
 
 
 def pareto(rows: list[dict], quantity: str = "bubble_volume") -> list[dict]:
-    """Rows not dominated in (wall time, error): sorted by time, each more accurate than all faster."""
+    """Rows not dominated in (wall time, error): sorted by time, each more accurate than all faster.
+    A run that ends in another status than the reference (a spurious contact on a coarse grid)
+    is a wrong answer whatever its volume, and stays off the front."""
     key = f"{quantity}_error"
-    usable = sorted((r for r in rows if r.get(key) is not None), key=lambda r: r["wall_s"])
+    usable = sorted((r for r in rows if r.get(key) is not None and r.get("same_status", True)), key=lambda r: r["wall_s"])
     front, best = [], math.inf
     for r in usable:
         if r[key] < best:
@@ -186,7 +188,7 @@ def run_case(n, stokes, preset, log) -> dict:
     rows = []
 
     def add(row):
-        row.update(_errors(row, reference))
+        row.update(_errors(row, reference), same_status=row["status"] == ref["status"])
         rows.append(row)
         err = row["bubble_volume_error"]
         log(f"  {row['method']:12s} {row['solver']:22s} N={row['cells']:5d} clustered={row['clustered']!s:5s} "
@@ -211,20 +213,55 @@ def run_case(n, stokes, preset, log) -> dict:
                        for m in ("ehl_jax", "paper_scheme", "radau")}}
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="CI-sized preset")
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"))
-    args = parser.parse_args(argv)
-    preset = QUICK if args.quick else FULL
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    started = time.perf_counter()
-    cases = [run_case(n, stokes, preset, lambda s: print(s, flush=True)) for n, stokes in preset["cases"]]
+def add_radau(out: Path, cells_list, tols) -> int:
+    """Extend a finished run with Radau rows (timed in this later process, marked as such),
+    and redo the fronts and speed-ups."""
+    data = json.loads((out / "speed_accuracy.json").read_text())
+    for case in data["cases"]:
+        reference = {q: case["reference"][q] for q in QUANTITIES}
+        for row in case["rows"]:
+            row["same_status"] = row["status"] == case["reference"]["status"]
+        for cells in cells_list:
+            for tol in tols:
+                row = run_radau(case["n"], case["stokes"], cells, tol)
+                row.update(_errors(row, reference), added_later=True, same_status=row["status"] == case["reference"]["status"])
+                case["rows"].append(row)
+                print(f"n = {case['n']:g}: added Radau N = {cells}, tol {tol:g}: err {row['bubble_volume_error']}, "
+                      f"{row['wall_s']:.3f} s", flush=True)
+        case["speedups"] = speedups(case["rows"])
+        case["fronts"] = {m: [{k: r[k] for k in ("solver", "cells", "clustered", "wall_s", "bubble_volume_error")}
+                              for r in pareto([r for r in case["rows"] if r["method"] == m])]
+                          for m in ("ehl_jax", "paper_scheme", "radau")}
+    if cells_list:
+        data.setdefault("notes", []).append(f"Radau rows on {list(cells_list)} cells added later in a separate process")
+    (out / "speed_accuracy.json").write_text(json.dumps(data, indent=1, default=lambda x: None))
+    plot(data["cases"], out / "speed_accuracy.png")
+    _print_speedups(data["cases"])
+    return 0
+
+
+def _print_speedups(cases) -> None:
     for case in cases:
         for method, entry in case["speedups"].items():
             parts = [f"{t}: {v['speedup']:.3g}x" if v["speedup"] else f"{t}: -" for t, v in entry.items()]
             print(f"n = {case['n']:g}: speed-up of our front over {method}: " + ", ".join(parts))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="CI-sized preset")
+    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"))
+    parser.add_argument("--add-radau-cells", type=int, nargs="*", metavar="N",
+                        help="add Radau runs on these grids to the JSON in --out (same references) and redo the fronts")
+    args = parser.parse_args(argv)
+    preset = QUICK if args.quick else FULL
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.add_radau_cells is not None:
+        return add_radau(out, args.add_radau_cells, preset["radau_tols"])
+    started = time.perf_counter()
+    cases = [run_case(n, stokes, preset, lambda s: print(s, flush=True)) for n, stokes in preset["cases"]]
+    _print_speedups(cases)
     data = {"preset": "quick" if args.quick else "full", "machine": machine_info(), "cases": cases,
             "wall_s": time.perf_counter() - started}
     (out / "speed_accuracy.json").write_text(json.dumps(data, indent=1, default=lambda x: None))
