@@ -25,6 +25,7 @@ SCRIPTS = {
     "batch": "batch.json",
     "family_scan": "family_scan.json",
     "auto_resolution": "auto_resolution.json",
+    "jacobian": "jacobian.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
