@@ -64,7 +64,7 @@ def peak_rss_mib() -> float:
 def memory_analysis(forcing, model, config) -> tuple[dict | None, float | None]:
     """XLA's buffer sizes of the ahead-of-time compiled solve, and that compile's time."""
     try:
-        compiled, seconds = timed(lambda: ehl_jax.solve.lower(forcing, model, config).compile())
+        compiled, seconds = timed(lambda: ehl_jax.solve_compiled.lower(forcing, model, ehl_jax.traced_config(config)).compile())
         compiled = getattr(compiled, "compiled", compiled)  # equinox's Compiled wraps jax's
         stats = compiled.memory_analysis()
     except Exception as exc:  # noqa: BLE001 - backends without the analysis

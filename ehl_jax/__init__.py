@@ -25,7 +25,16 @@ from .kernel import ElasticKernel, elastic_kernel  # noqa: E402
 from .results import EndObservables, SimulationResult, TimeSeries, end_observables  # noqa: E402
 from .scales import Scales, Scene, quasi_static_phi, scales  # noqa: E402
 from .smooth import Smoothing, smooth_bubble_volume, smooth_contact_area  # noqa: E402
-from .solve import SolverConfig, Status, Trajectory, default_solver, power_law_forcing, solve  # noqa: E402
+from .solve import (  # noqa: E402
+    SolverConfig,
+    Status,
+    Trajectory,
+    default_solver,
+    power_law_forcing,
+    solve,
+    solve_compiled,
+    traced_config,
+)
 from .sweep import SweepResult, sweep  # noqa: E402
 from .resolution import DryImpact, auto_resolution, resolve  # noqa: E402
 
@@ -74,6 +83,8 @@ __all__ = [
     "simulate",
     "simulate_dimensionless",
     "solve",
+    "solve_compiled",
+    "traced_config",
     "solver_from_name",
     "sweep",
     "uniform_grid",

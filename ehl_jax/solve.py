@@ -23,7 +23,8 @@ import optimistix as optx
 from ._types import Scalar
 from .dynamics import Discretisation, Forcing, gap, join_state, split_state, vector_field
 
-__all__ = ["Status", "solver_message", "SolverConfig", "Trajectory", "default_solver", "power_law_forcing", "solve"]
+__all__ = ["Status", "solver_message", "SolverConfig", "Trajectory", "default_solver", "power_law_forcing", "solve",
+           "solve_compiled", "traced_config"]
 
 
 class Status(enum.IntEnum):
@@ -144,9 +145,25 @@ def _status(result, event_mask) -> jax.Array:
     )
 
 
-@eqx.filter_jit
+_TRACED_FIELDS = ("rtol", "atol", "dt0", "dtmin", "t_max", "initial_position", "contact_floor", "pcoeff", "icoeff")
+
+
+def traced_config(config: SolverConfig) -> SolverConfig:
+    """The config with its float fields as float64 arrays: under filter_jit they are then
+    traced, not static, so a new tolerance reuses the compiled solve instead of recompiling."""
+    values = tuple(jnp.asarray(getattr(config, name), dtype=jnp.float64) for name in _TRACED_FIELDS)
+    return eqx.tree_at(lambda c: tuple(getattr(c, name) for name in _TRACED_FIELDS), config, values)
+
+
 def solve(forcing: Forcing, model: Discretisation, config: SolverConfig) -> Trajectory:
-    """Integrate the EHL system from p = 0, D = D(0), V = -1 to rebound onset."""
+    """Integrate the EHL system from p = 0, D = D(0), V = -1 to rebound onset (jit-compiled;
+    the solver object, max_steps and save_times are static, every other setting is traced)."""
+    return solve_compiled(forcing, model, traced_config(config))
+
+
+@eqx.filter_jit
+def solve_compiled(forcing: Forcing, model: Discretisation, config: SolverConfig) -> Trajectory:
+    """``solve`` itself; pass ``traced_config(config)`` to keep tolerances out of the cache key."""
     n_cells = model.grid.size
     y0 = join_state(jnp.zeros(n_cells), config.initial_position, -1.0, 0.0)
     ts = config.times()
