@@ -27,7 +27,7 @@ from .dynamics import Discretisation, gap, split_state
 from .observables import bubble_volume, dimple_depth
 from .scales import Scene, scales
 from .smooth import Smoothing, smooth_bubble_volume, smooth_contact_area, soft_min
-from .solve import STATUS_MESSAGES, SolverConfig, Status, power_law_forcing, solve
+from .solve import STATUS_MESSAGES, SolverConfig, Status, power_law_forcing, solve, traced_config
 
 __all__ = ["DesignOutputs", "GradientResult", "OBJECTIVES", "SCENE_FIELDS", "value_and_grad", "value_and_grad_dimensionless"]
 
@@ -143,7 +143,7 @@ def _config_for(mode: str, config: SolverConfig | None) -> SolverConfig:
     check_config(config)
     if mode == "forward" and not isinstance(config.adjoint, dfx.ForwardMode):
         config = eqx.tree_at(lambda c: c.adjoint, config, dfx.ForwardMode())
-    return config
+    return traced_config(config)  # tolerances traced: no recompilation when they change
 
 
 def _package(value, grads, status) -> GradientResult:
