@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 
 from .io import _jsonable, versions
 from .plotting import draw_end_gap, draw_pressures, save_figure
+from .sweep_output import plot_sweep_rows
 
 __all__ = ["write_report", "plot_figure2", "plot_figure3", "plot_time_series", "plot_sweep", "plot_refinement"]
 
@@ -88,19 +89,9 @@ def plot_time_series(shapes: dict, path) -> Path:
 
 
 def plot_sweep(sweep: list[dict], path) -> Path:
-    """Bubble volume and dimple depth against n, one line per St (failed runs left out)."""
-    fig = _figure((10, 4))
-    ax_v, ax_d = fig.subplots(1, 2)
-    for stokes in sorted({row["stokes"] for row in sweep}):
-        rows = sorted((r for r in sweep if r["stokes"] == stokes and r["status"] in ("rebound", "contact")),
-                      key=lambda r: r["n"])
-        n = [r["n"] for r in rows]
-        ax_v.plot(n, [max(r["bubble_volume"], 1e-8) for r in rows], "o-", label=f"St = {stokes:g}")
-        ax_d.plot(n, [r["dimple_depth"] for r in rows], "o-", label=f"St = {stokes:g}")
-    ax_v.set(yscale="log", xlabel="n", ylabel="bubble volume (H L^2; 1e-8: none)", title="trapped bubble")
-    ax_d.set(xlabel="n", ylabel="dimple depth h(0) - h_min (H)", title="dimple depth")
-    ax_v.legend(fontsize=8)
-    return save_figure(fig, path)
+    """Bubble volume (log axis, 1e-8: none) and dimple depth against n, one line per St."""
+    rows = [dict(row, St=row["stokes"], ok=row["status"] in ("rebound", "contact")) for row in sweep]
+    return plot_sweep_rows(rows, path, "Sharper is better: the n-sweep", volume_floor=1e-8)
 
 
 def plot_refinement(refined: list[dict], baseline: list[dict], path) -> Path:

@@ -234,19 +234,21 @@ def refinement(settings: ReproduceSettings, log: Callable[[str], None] | None = 
     """
     log = _quiet(log)
     tight = min(settings.refinement_tolerances)
+    compiled: set = set()
     out = []
     for n in settings.refinement_exponents:
         grids = [g for g in settings.refinement_grids if g <= _max_cells(settings, n)]
         finest = max(grids)
         runs = {}
         for cells in grids:
-            runs[(cells, tight)] = _refine_run(n, settings, cells, tight, log)
+            runs[(cells, tight)] = _refine_run(n, settings, cells, tight, log, compiled)
         for tol in settings.refinement_tolerances:
             if (finest, tol) not in runs:
-                runs[(finest, tol)] = _refine_run(n, settings, finest, tol, log)
+                runs[(finest, tol)] = _refine_run(n, settings, finest, tol, log, compiled)
         default_key = (settings.grid.n_cells, settings.config.rtol)
         same = settings.config.rtol == settings.config.atol and default_key in runs
-        default = runs[default_key] if same else _refine_run(n, settings, *default_key, log, tolerance_from_config=True)
+        default = runs[default_key] if same else _refine_run(n, settings, *default_key, log, compiled,
+                                                             tolerance_from_config=True)
         coarser = max(g for g in grids if g < finest) if len(grids) > 1 else None
         looser = min(t for t in settings.refinement_tolerances if t > tight) if len(settings.refinement_tolerances) > 1 else None
         entry = {"n": n, "finest_cells": finest, "tightest_tolerance": tight, "runs": [], "quantities": {}}
@@ -271,12 +273,16 @@ def refinement(settings: ReproduceSettings, log: Callable[[str], None] | None = 
     return out
 
 
-def _refine_run(n, settings, cells, tol, log, tolerance_from_config=False) -> dict:
+def _refine_run(n, settings, cells, tol, log, compiled: set, tolerance_from_config=False) -> dict:
+    """One timed run; ``compiled`` holds the (cells, max_steps) already compiled (tolerances are
+    traced, so only a new grid size or step bound needs a warm-up run before the timed one)."""
     grid = dataclasses.replace(settings.grid, n_cells=cells)
     config = settings.config
     if not tolerance_from_config:  # fine grids at tight tolerances take more than the default step bound
         config = dataclasses.replace(config, rtol=tol, atol=tol, max_steps=16384 if cells >= 400 else config.max_steps)
-    simulate_dimensionless(n, settings.stokes, grid=grid, config=config)  # compile
+    if (cells, config.max_steps) not in compiled:
+        simulate_dimensionless(n, settings.stokes, grid=grid, config=config)  # compile
+        compiled.add((cells, config.max_steps))
     started = time.perf_counter()
     result = simulate_dimensionless(n, settings.stokes, grid=grid, config=config)
     wall = time.perf_counter() - started

@@ -19,7 +19,7 @@ from .io import _jsonable
 from .plotting import save_figure
 from .sweep import SweepResult
 
-__all__ = ["sweep_to_dict", "write_sweep", "plot_sweep"]
+__all__ = ["sweep_to_dict", "write_sweep", "plot_sweep", "plot_sweep_rows"]
 
 # marker per status: successes filled, failures as crosses on the n axis
 STATUS_MARKERS = {"rebound": "o", "contact": "s"}
@@ -57,38 +57,52 @@ def write_sweep(result: SweepResult, out_dir, **extra) -> Path:
     return path
 
 
-def _draw(ax, result: SweepResult, field: str, label: str) -> None:
-    """``field`` against n, one line per St; failed scenes as crosses at y = 0."""
-    colors = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.85, len(result.stokes_numbers)))
-    for stokes, color in zip(result.stokes_numbers, colors):
-        rows = sorted((r for r in result.results if r.stokes == stokes), key=lambda r: r.n)
-        good = [r for r in rows if r.ok]
-        ax.plot([r.n for r in good], [getattr(r, field) for r in good], color=color, lw=1.2, label=f"St = {stokes:g}")
+def _draw(ax, rows: list[dict], field: str, label: str, floor: float | None = None) -> None:
+    """``field`` against n, one line per St, from table rows (keys n, St, status, ok, field);
+    failed scenes as crosses at y = 0, or at ``floor`` on a log axis (where zeros go too)."""
+    bottom = 0.0 if floor is None else floor
+    stokes_numbers = sorted({row["St"] for row in rows})
+    colors = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.85, len(stokes_numbers)))
+    for stokes, color in zip(stokes_numbers, colors):
+        scenes = sorted((r for r in rows if r["St"] == stokes), key=lambda r: r["n"])
+        good = [r for r in scenes if r["ok"]]
+        value = (lambda r: r[field]) if floor is None else (lambda r: max(r[field], floor))  # noqa: E731
+        ax.plot([r["n"] for r in good], [value(r) for r in good], color=color, lw=1.2, label=f"St = {stokes:g}")
         for status, marker in STATUS_MARKERS.items():
-            picked = [r for r in good if r.status == status]
-            ax.plot([r.n for r in picked], [getattr(r, field) for r in picked], ls="none", marker=marker,
-                    color=color, ms=5)
-        bad = [r for r in rows if not r.ok]
-        ax.plot([r.n for r in bad], [0.0] * len(bad), ls="none", marker=FAILURE_MARKER, color=color, ms=8, mew=2)
+            picked = [r for r in good if r["status"] == status]
+            ax.plot([r["n"] for r in picked], [value(r) for r in picked], ls="none", marker=marker, color=color, ms=5)
+        bad = [r for r in scenes if not r["ok"]]
+        ax.plot([r["n"] for r in bad], [bottom] * len(bad), ls="none", marker=FAILURE_MARKER, color=color, ms=8, mew=2)
         for r in bad:
-            ax.annotate(r.status, (r.n, 0.0), textcoords="offset points", xytext=(4, 6), fontsize=7, color=color)
+            ax.annotate(r["status"], (r["n"], bottom), textcoords="offset points", xytext=(4, 6), fontsize=7, color=color)
     ax.set_xlabel("n (profile exponent)")
     ax.set_ylabel(label)
-    ax.set_ylim(bottom=min(0.0, ax.get_ylim()[0]))
+    if floor is None:
+        ax.set_ylim(bottom=min(0.0, ax.get_ylim()[0]))
+    else:
+        ax.set_yscale("log")
     ax.grid(True, alpha=0.3)
 
 
-def plot_sweep(result: SweepResult, path) -> Path:
-    """Write the sweep figure (PNG): bubble volume and dimple depth against n, one line per St;
-    circles rebound, squares contact, crosses at 0 failures (labelled with the status)."""
+def plot_sweep_rows(rows: list[dict], path, title: str, volume_floor: float | None = None) -> Path:
+    """Write the sweep figure (PNG) from table rows: bubble volume and dimple depth against n,
+    one line per St; circles rebound, squares contact, crosses failures (labelled with the
+    status). ``volume_floor``: draw the volume on a log axis, zeros at that floor."""
     fig = Figure(figsize=(10.0, 4.2), layout="constrained")
     FigureCanvasAgg(fig)
     ax_v, ax_d = fig.subplots(1, 2)
-    _draw(ax_v, result, "bubble_volume", "bubble volume (dimensionless)")
-    _draw(ax_d, result, "dimple_depth", "dimple depth h(0) - h_min (dimensionless)")
+    unit = "" if volume_floor is None else f"; {volume_floor:g}: none"
+    _draw(ax_v, rows, "bubble_volume", f"bubble volume (dimensionless{unit})", volume_floor)
+    _draw(ax_d, rows, "dimple_depth", "dimple depth h(0) - h_min (dimensionless)")
     ax_v.plot([], [], ls="none", marker="o", color="0.4", label="rebound")
     ax_v.plot([], [], ls="none", marker="s", color="0.4", label="contact")
-    ax_v.plot([], [], ls="none", marker=FAILURE_MARKER, color="0.4", mew=2, label="failed (at 0)")
+    ax_v.plot([], [], ls="none", marker=FAILURE_MARKER, color="0.4", mew=2, label="failed")
     ax_v.legend(fontsize=8)
-    fig.suptitle(f"sweep: {len(result.results)} scenes, {len(result.failed)} failed", fontsize=10)
+    fig.suptitle(title, fontsize=10)
     return save_figure(fig, path)
+
+
+def plot_sweep(result: SweepResult, path) -> Path:
+    """The sweep figure of a ``SweepResult`` (see ``plot_sweep_rows``)."""
+    title = f"sweep: {len(result.results)} scenes, {len(result.failed)} failed"
+    return plot_sweep_rows(result.table(), path, title)
