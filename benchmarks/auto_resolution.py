@@ -32,7 +32,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 import ehl_jax  # noqa: E402
 from _machine import machine_info, timed  # noqa: E402
-from ehl_jax.resolution import auto_resolution, dry_impact, uses_dry_shortcut  # noqa: E402
+from ehl_jax._resolution import auto_resolution, dry_impact, uses_dry_shortcut  # noqa: E402
 
 
 def _run(n, stokes, grid, config) -> dict:

@@ -1,7 +1,7 @@
-"""Baseline benchmark: the paper's first-order scheme (ehl_jax.baseline) against a converged run.
+"""Baseline benchmark: the paper's first-order scheme (ehl_jax.studies.baseline) against a converged run.
 
-For n = 2, 3, 6 at St = 1000 runs ``ehl_jax.baseline.simulate_baseline`` (uniform nodes,
-fixed dt, one dense N x N solve per step, physics.md section 9) at the paper's settings
+For n = 2, 3, 6 at St = 1000 runs ``ehl_jax.studies.baseline.simulate_baseline`` (uniform nodes,
+fixed dt, one dense N x N solve per step, docs/model.md section 9) at the paper's settings
 
     N = 1000 and 2000 at dt = 1e-3, N = 1000 at dt = 5e-4, N = 500 at dt = 1e-3
 
@@ -41,9 +41,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/ (_machin
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
+import ehl_jax.studies  # noqa: F401
 import ehl_jax  # noqa: E402
 from _machine import machine_info, finite_or_none, timed  # noqa: E402
-from ehl_jax.baseline import BaselineConfig, baseline_model, build_result, march, march_arguments  # noqa: E402
+from ehl_jax.studies.baseline import BaselineConfig, baseline_model, build_result, march, march_arguments  # noqa: E402
 
 FIELDS = ("bubble_volume", "dimple_depth", "h_min", "t_end", "u_center")
 FULL = dict(shapes=(2.0, 3.0, 6.0), settings=((500, 1e-3), (1000, 1e-3), (2000, 1e-3), (1000, 5e-4)),
@@ -208,7 +209,7 @@ def plot(report: dict, path: Path) -> None:
 def notes(default: tuple[int, float]) -> list[str]:
     """What the JSON's fields mean (default: cells and tolerance of the main_default rows)."""
     return [
-        "baseline: ehl_jax.baseline (physics.md section 9): uniform nodes r_i = i dr on [0, 6], fixed dt, "
+        "baseline: ehl_jax.studies.baseline (docs/model.md section 9): uniform nodes r_i = i dr on [0, 6], fixed dt, "
         "100 start-up steps ramping V from 0 to -1, D = 1 at t = 0, one dense N x N solve per step",
         "reference: ehl_jax.simulate_dimensionless on the clustered grid, Kvaerno5, rtol = atol as listed; "
         "n = 6 uses 400 cells because 800 cells at rtol 1e-7 hit max_steps",

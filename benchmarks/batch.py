@@ -4,10 +4,10 @@ Scenes: every (n, St) of n in {1.5, 2, 3, 6} x St in {100, 300, 1000, 3000} (16)
 own clustered grid of N cells (default N = 100 and 200). All ways run the jit-compiled
 diffrax solve:
 
-    batch       ``ehl_jax.sweep.solve_batch``: ``solve`` vmapped over all 16 stacked scenes;
+    batch       ``ehl_jax._sweep.solve_batch``: ``solve`` vmapped over all 16 stacked scenes;
     grouped     the same in batches of 4, scenes sorted by (St, n) so that each batch holds
-                scenes of similar step counts (as ``ehl_jax.sweep.sweep`` does with batch_size);
-    one by one  ``ehl_jax.solve`` called for each scene in turn (one compiled program: all
+                scenes of similar step counts (as ``ehl_jax.sweep`` does with batch_size);
+    one by one  ``ehl_jax._solve`` called for each scene in turn (one compiled program: all
                 grids have the same shape).
 
 Compilation is timed separately (first call minus a later call). Then they are timed in the
@@ -46,7 +46,7 @@ import numpy as np  # noqa: E402
 
 import ehl_jax  # noqa: E402
 from _machine import machine_info, timed  # noqa: E402
-from ehl_jax.sweep import solve_batch, stack  # noqa: E402
+from ehl_jax._sweep import solve_batch, stack  # noqa: E402
 
 FULL = dict(exponents=(1.5, 2.0, 3.0, 6.0), stokes=(100.0, 300.0, 1000.0, 3000.0), cells=(100, 200), repeats=3,
             group_width=4)

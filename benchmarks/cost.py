@@ -9,7 +9,7 @@ and per row
 
     compile   the ahead-of-time ``solve.lower(...).compile()`` time, measured first (nothing of
               that shape cached yet), and the first call's time minus the best later one;
-    run       best of a few calls of the jitted ``ehl_jax.solve`` after the first (no result
+    run       best of a few calls of the jitted ``ehl_jax._solve`` after the first (no result
               assembly), and the end-to-end ``simulate_dimensionless`` time;
     steps     accepted / rejected, and the run time per attempted step;
     memory    XLA's buffer sizes of the compiled solve (``memory_analysis``) and the process's
@@ -272,7 +272,7 @@ def main(argv=None) -> int:
         "stokes_sweep": stokes_rows,
         "fits": fits,
         "notes": [
-            "run_s: best of the timed calls of the jitted ehl_jax.solve after the first (no result assembly)",
+            "run_s: best of the timed calls of the jitted ehl_jax._solve after the first (no result assembly)",
             "aot_compile_s = solve.lower(...).compile(), timed before any call of that shape (trace + lower + "
             "XLA compile); compile_s = first call - best (small when the first call reuses the AOT compilation)",
             "end_to_end_s: simulate_dimensionless with a prebuilt model (solve + eager result assembly), best of 2",

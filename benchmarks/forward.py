@@ -3,11 +3,11 @@
 For n = 2, St = 1000 and several grid sizes N, runs ``ehl_jax.simulate_dimensionless`` with
 each of the solvers 'kvaerno5', 'kvaerno3' and 'implicit_euler' and reports
 
-    setup    building the grid and elastic kernel (``ehl_jax.discretise``), timed once per N;
+    setup    building the grid and elastic kernel (``ehl_jax._discretise``), timed once per N;
     first    the first call (jit compilation + one run);
     compile  first - second call (jit caches per shape, so the second call reuses it);
     run      best of a few repeated calls after the first (end-to-end simulate_dimensionless);
-    solve    best of a few calls of the jitted ``ehl_jax.solve`` alone (no result assembly);
+    solve    best of a few calls of the jitted ``ehl_jax._solve`` alone (no result assembly);
 
 plus steps accepted/rejected, the bubble volume, t_end and the status. Side by side, the same
 discretised ODE on the same grid is solved by ``benchmarks/radau_baseline.py`` (numpy +
@@ -284,7 +284,7 @@ def main(argv=None) -> int:
             "compile_s = first call - second call (jit caches per shape and solver); compile_vs_best_s = first - best",
             "timings are wall-clock on a shared machine: see the load averages (other processes compete for the CPUs)",
             "run_s = best of the timed calls after the first (end-to-end simulate_dimensionless, prebuilt model)",
-            "solve_s = best of jitted ehl_jax.solve calls alone (no result assembly)",
+            "solve_s = best of jitted ehl_jax._solve calls alone (no result assembly)",
             "radau run_s = solve_ivp wall time (problem built beforehand), same grid and tolerances",
             "bubble_rel_diff = (ours - radau) / radau",
         ],

@@ -5,8 +5,8 @@ E* = 1.4 MPa, eta = 1.81e-5 Pa s) with k chosen so that St = 1000 (bisection on 
 times
 
     forward   ``ehl_jax.simulate(scene)``;
-    reverse   ``ehl_jax.gradients.value_and_grad("bubble_volume_physical", scene,
-              wrt=("n", "k", "approach_speed"), mode="reverse")`` (RecursiveCheckpointAdjoint);
+    reverse   ``ehl_jax._gradients.value_and_grad("bubble_volume_physical", scene,
+              wrt=("n", "k", "approach_speed"), config=REVERSE)`` (RecursiveCheckpointAdjoint);
     forward-mode  the same with mode="forward" (diffrax ForwardMode + jax.jacfwd);
 
 and the same three for the dimensionless problem n = 3, St = 1000 with
@@ -56,7 +56,12 @@ import jax.numpy as jnp  # noqa: E402
 
 import ehl_jax  # noqa: E402
 from _machine import machine_info, finite_or_none  # noqa: E402
-from ehl_jax import gradients  # noqa: E402
+from ehl_jax import _gradients as gradients  # noqa: E402
+import diffrax  # noqa: E402
+
+# the AD mode is the solver configuration's adjoint
+REVERSE = ehl_jax.SolverConfig()
+FORWARD = ehl_jax.SolverConfig(adjoint=diffrax.ForwardMode())
 
 SCENE_BASE = dict(n=3.0, approach_speed=0.05, mass=1.7e-3, e_star=1.4e6, viscosity=1.81e-5)
 TARGET_STOKES = 1000.0
@@ -133,35 +138,30 @@ def memory_forward(n, stokes, grid) -> dict:
         return {"error": repr(exc)}
 
 
-def memory_physical(scene, grid, objective, wrt, mode) -> dict:
-    """AOT memory of gradients._scene_value_and_grad, called as value_and_grad calls it.
-    Uses the module's internals (_scene_value_and_grad, _config_for, _resolve): if they change,
-    the memory is reported as an error and the timings stand."""
+def _lowered_memory(objective, scene, wrt, grid, mode) -> dict:
     try:
-        scene = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=jnp.float64), scene)  # as value_and_grad does
-        stokes = float(ehl_jax.scales(scene).stokes)
-        model = ehl_jax.discretise(grid, float(scene.n), stokes)
-        params = {k: jnp.asarray(getattr(scene, k), dtype=jnp.float64) for k in wrt}
-        lowered = gradients._scene_value_and_grad.lower(
-            gradients._resolve(objective), params, scene, model, gradients._config_for(mode, None),
-            ehl_jax.Smoothing(), None, mode)
+        model = gradients.scene_model(scene, grid)
+        names, paths = gradients._check_wrt(scene, wrt)
+        scene = gradients._as_arrays(scene)
+        params = {name: gradients._get(scene, path) for name, path in zip(names, paths)}
+        threshold = None if isinstance(scene, ehl_jax.Scene) else jnp.asarray(1e-3)
+        lowered = gradients._value_and_grad.lower(
+            gradients.objective_function(objective), params, dict(zip(names, paths)), scene, model,
+            gradients.gradient_config(FORWARD if mode == "forward" else REVERSE), ehl_jax.Smoothing(), threshold)
         return _memory(_unwrap(lowered.compile()))
     except Exception as exc:  # noqa: BLE001
         return {"error": repr(exc)}
+
+
+def memory_physical(scene, grid, objective, wrt, mode) -> dict:
+    """AOT memory of the physical scene's value and gradient."""
+    return _lowered_memory(objective, scene, wrt, grid, mode)
 
 
 def memory_dimensionless(n, stokes, grid, objective, wrt, mode) -> dict:
-    """AOT memory of gradients._dimensionless_value_and_grad (see memory_physical)."""
-    try:
-        model = ehl_jax.discretise(grid, n, stokes)
-        base = {"n": jnp.asarray(n), "stokes": jnp.asarray(stokes)}
-        params = {k: base[k] for k in wrt}
-        lowered = gradients._dimensionless_value_and_grad.lower(
-            gradients._resolve(objective), params, base, model, gradients._config_for(mode, None),
-            ehl_jax.Smoothing(), gradients.DEFAULT_CONTACT_THRESHOLD, mode)
-        return _memory(_unwrap(lowered.compile()))
-    except Exception as exc:  # noqa: BLE001
-        return {"error": repr(exc)}
+    """AOT memory of the dimensionless problem's value and gradient."""
+    scene = ehl_jax.DimensionlessScene(ehl_jax.PowerLaw(n), jnp.asarray(stokes))
+    return _lowered_memory(objective, scene, wrt, grid, mode)
 
 
 def _summary(out) -> dict:
@@ -331,9 +331,9 @@ def main(argv=None) -> int:
     physical = {
         "forward": ("simulate", lambda: ehl_jax.simulate(scene, grid=grid)),
         "reverse": ("reverse (RecursiveCheckpointAdjoint)", lambda: gradients.value_and_grad(
-            objective, scene, wrt=WRT_PHYSICAL, grid=grid, mode="reverse")),
+            objective, scene, wrt=WRT_PHYSICAL, grid=grid, config=REVERSE)),
         "forward_mode": ("forward (ForwardMode + jacfwd)", lambda: gradients.value_and_grad(
-            objective, scene, wrt=WRT_PHYSICAL, grid=grid, mode="forward")),
+            objective, scene, wrt=WRT_PHYSICAL, grid=grid, config=FORWARD)),
     }
     stokes = sc["stokes"]
     rows = bench_case("physical", physical, {}, repeats)
@@ -351,9 +351,9 @@ def main(argv=None) -> int:
         dimensionless = {
             "forward": ("simulate_dimensionless", lambda: ehl_jax.simulate_dimensionless(n0, st0, grid=grid)),
             "reverse": ("reverse (RecursiveCheckpointAdjoint)", lambda: gradients.value_and_grad_dimensionless(
-                "bubble_volume", n0, st0, wrt=WRT_DIMENSIONLESS, grid=grid, mode="reverse")),
+                "bubble_volume", n0, st0, wrt=WRT_DIMENSIONLESS, grid=grid, config=REVERSE)),
             "forward_mode": ("forward (ForwardMode + jacfwd)", lambda: gradients.value_and_grad_dimensionless(
-                "bubble_volume", n0, st0, wrt=WRT_DIMENSIONLESS, grid=grid, mode="forward")),
+                "bubble_volume", n0, st0, wrt=WRT_DIMENSIONLESS, grid=grid, config=FORWARD)),
         }
         drows = bench_case("dimensionless", dimensionless, {}, repeats)
         mem_dim = {

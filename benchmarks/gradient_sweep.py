@@ -37,7 +37,6 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
-import inspect  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
@@ -51,8 +50,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository r
 
 import ehl_jax  # noqa: E402
 from _machine import machine_info  # noqa: E402
-from ehl_jax import gradients  # noqa: E402
-from ehl_jax.discretise import dry_rim_radius  # noqa: E402
+from ehl_jax import _gradients as gradients  # noqa: E402
+import diffrax  # noqa: E402
+
+MODES = {"reverse": ehl_jax.SolverConfig(), "forward": ehl_jax.SolverConfig(adjoint=diffrax.ForwardMode())}
+from ehl_jax._discretise import dry_rim_radius  # noqa: E402
 
 STOKES = 1000.0
 N_MODEL = 3.0
@@ -73,7 +75,7 @@ def sweep_point(n: float, model, mode: str) -> dict:
     row = {"n": n, "dry_rim_radius": dry_rim_radius(n)}
     for key, objective in OBJECTIVES.items():
         start = time.perf_counter()
-        res = gradients.value_and_grad_dimensionless(objective, n, STOKES, wrt=("n",), model=model, mode=mode)
+        res = gradients.value_and_grad_dimensionless(objective, n, STOKES, wrt=("n",), model=model, config=MODES[mode])
         row[f"{key}_wall_s"] = time.perf_counter() - start
         row[f"{key}_value"] = _none_if_nan(res.value)
         row[f"{key}_dvdn"] = _none_if_nan(res.gradient["n"])
@@ -319,7 +321,7 @@ def main(argv=None) -> int:
         return 0
 
     if args.mode is None:
-        args.mode = inspect.signature(gradients.value_and_grad_dimensionless).parameters["mode"].default
+        args.mode = "forward"  # value_and_grad's default (ForwardMode when no config is given)
     points = args.points or (7 if args.quick else 91)
     grid = ehl_jax.GridConfig(n_cells=args.cells) if args.cells else (ehl_jax.GridConfig(n_cells=48) if args.quick else ehl_jax.GridConfig())
     ns = np.round(np.linspace(*N_RANGE, points), 12)

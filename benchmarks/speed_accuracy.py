@@ -6,7 +6,7 @@ solver (n = 2: 800 clustered cells, n = 6: 400 cells (800 exceeds the step bound
 
 - this solver: Kvaerno5 over grid size x clustering on/off x tolerance, and Kvaerno3 and
   ImplicitEuler over grid size x tolerance on the clustered grid;
-- the paper's first-order fixed-step scheme (``ehl_jax.baseline``) on uniform grids over
+- the paper's first-order fixed-step scheme (``ehl_jax.studies.baseline``) on uniform grids over
   (N, dt) up to its own settings (N = 2000, dt = 1e-3);
 - scipy's Radau on the same discretisation (``benchmarks/radau_baseline.py``) over grid size
   and tolerance.
@@ -43,6 +43,7 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+import ehl_jax.studies  # noqa: F401
 import ehl_jax  # noqa: E402
 from _machine import machine_info, timed  # noqa: E402
 from radau_baseline import problem_from_ehl_jax, solve_radau  # noqa: E402
@@ -98,11 +99,11 @@ def run_ours(n, stokes, cells, clustered, solver, tol, max_steps=4096) -> dict:
 
 
 def run_paper(n, stokes, cells, dt) -> dict:
-    model = ehl_jax.baseline.baseline_model(cells)
-    warm = ehl_jax.BaselineConfig(n_intervals=cells, dt=dt, max_steps=2)
-    _, first = timed(lambda: ehl_jax.simulate_baseline(n, stokes, config=warm, model=model))
-    config = ehl_jax.BaselineConfig(n_intervals=cells, dt=dt)
-    result, wall = timed(lambda: ehl_jax.simulate_baseline(n, stokes, config=config, model=model))
+    model = ehl_jax.studies.baseline.baseline_model(cells)
+    warm = ehl_jax.studies.BaselineConfig(n_intervals=cells, dt=dt, max_steps=2)
+    _, first = timed(lambda: ehl_jax.studies.simulate_baseline(n, stokes, config=warm, model=model))
+    config = ehl_jax.studies.BaselineConfig(n_intervals=cells, dt=dt)
+    result, wall = timed(lambda: ehl_jax.studies.simulate_baseline(n, stokes, config=config, model=model))
     return {"method": "paper_scheme", "solver": "first-order fixed step", "cells": cells, "clustered": False, "dt": dt,
             "wall_s": wall, "compile_s": first, "status": result.status, "steps": result.steps,
             **{q: float(getattr(result, q)) if result.ok else None for q in QUANTITIES}}

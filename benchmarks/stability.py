@@ -8,7 +8,7 @@ is recorded as such, never swallowed):
              cap. The measured explanation: the largest eigenvalue magnitude lambda_max of the
              Jacobian of ``ehl_jax.vector_field`` (jax.jacfwd + numpy eig) at the state where the
              explicit run stopped, compared with the local estimate max_j St h_j^3 / dr_j^3
-             (physics.md section 4: rates grow like St h^3 k^3, k ~ 1/dr), and the ratio of the
+             (docs/model.md section 4: rates grow like St h^3 k^3, k ~ 1/dr), and the ratio of the
              steps taken to t_end * lambda_max / x_stab, x_stab the length of the solver's real
              stability interval (from its Butcher tableau). lambda_max along the Kvaerno5
              trajectory to rebound then gives the explicit steps a full run would need.
@@ -50,9 +50,9 @@ import numpy as np  # noqa: E402
 
 import ehl_jax  # noqa: E402
 from _machine import machine_info, finite_or_none, timed  # noqa: E402
-from ehl_jax.dynamics import join_state  # noqa: E402
-from ehl_jax.results import build_result  # noqa: E402
-from ehl_jax.solve import solver_message  # noqa: E402
+from ehl_jax._dynamics import join_state  # noqa: E402
+from ehl_jax._results import build_result  # noqa: E402
+from ehl_jax._solve import solver_message  # noqa: E402
 
 EXPLICIT = {"tsit5": dfx.Tsit5, "dopri5": dfx.Dopri5}
 IMPLICIT = ("kvaerno5", "kvaerno3", "implicit_euler")
@@ -652,7 +652,7 @@ def main(argv=None) -> int:
             "local_estimate = max_j St h_j^3 / dr_j^3 over the cells",
             "stability_limited_steps = t_end * lambda_max(end state) / x_stab; x_stab = real stability interval of "
             "the tableau; explicit_steps_needed = integral of lambda_max along the Kvaerno5 run to rebound / x_stab",
-            "map run_s: the jitted ehl_jax.solve alone (prebuilt model), after one compile per solver (compile "
+            "map run_s: the jitted ehl_jax._solve alone (prebuilt model), after one compile per solver (compile "
             "recorded); assembly_s: build_result, the rest of simulate_dimensionless (eager, re-traced whenever the "
             "number of saved states changes: about 1 s then)",
             "grid: passes = ok status, h_min > 0 and |bubble - bubble(ref)| <= 5 % of bubble(ref); the stricter "

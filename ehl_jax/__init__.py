@@ -1,6 +1,7 @@
-"""ehl-jax: differentiable soft elastohydrodynamic impact of a power-law tip on a rigid wall.
+"""ehl-jax: differentiable soft elastohydrodynamic impact of a tip on a rigid wall.
 
-Importing the package turns on float64 in JAX: every computation runs in double precision.
+The public API (docs/api.md). Importing the package turns on float64 in JAX: every
+computation runs in double precision. The model is docs/model.md.
 """
 
 import os
@@ -14,79 +15,90 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
-from . import baseline, dry_contact, resolution  # noqa: E402
-from .baseline import BaselineConfig, BaselineResult, simulate_baseline  # noqa: E402
-from .api import QuasiStaticWarning, simulate, simulate_dimensionless, solver_from_name  # noqa: E402
-from .discretise import GridConfig, discretise  # noqa: E402
-from .dynamics import Discretisation, Forcing, vector_field  # noqa: E402
-from .gradients import DesignOutputs, GradientResult, value_and_grad, value_and_grad_dimensionless  # noqa: E402
-from .grid import RadialGrid, clustered_grid, uniform_grid  # noqa: E402
-from .kernel import ElasticKernel, elastic_kernel  # noqa: E402
-from .results import EndObservables, SimulationResult, TimeSeries, end_observables  # noqa: E402
-from .scales import Scales, Scene, quasi_static_phi, scales  # noqa: E402
-from .smooth import Smoothing, smooth_bubble_volume, smooth_contact_area  # noqa: E402
-from .solve import (  # noqa: E402
-    SolverConfig,
-    Status,
-    Trajectory,
-    default_solver,
-    power_law_forcing,
-    solve,
-    solve_compiled,
-    traced_config,
+from . import _dry_contact as dry_contact  # noqa: E402
+from . import _resolution as resolution  # noqa: E402
+from . import _scenes as scenes  # noqa: E402
+from ._checks import QuasiStaticWarning  # noqa: E402
+from ._discretise import GridConfig, discretise  # noqa: E402
+from ._dynamics import Discretisation, Forcing, profile_forcing, vector_field  # noqa: E402
+from ._finite_differences import GradientCheck, central_difference, check_gradient, fd_step  # noqa: E402
+from ._gradients import (  # noqa: E402
+    OBJECTIVES,
+    DimensionlessScene,
+    GradientResult,
+    value_and_grad,
+    value_and_grad_dimensionless,
 )
-from .sweep import SweepResult, sweep  # noqa: E402
-from .resolution import DryImpact, auto_resolution, resolve  # noqa: E402
+from ._grid import RadialGrid, clustered_grid, uniform_grid  # noqa: E402
+from ._kernel import ElasticKernel, elastic_kernel  # noqa: E402
+from ._observables import Observables, observe  # noqa: E402
+from ._profiles import AbstractProfile, PowerLaw, TabulatedProfile, TwoPower, normalised_k  # noqa: E402
+from ._resolution import DryImpact, auto_resolution, resolve  # noqa: E402
+from ._results import SimulationResult, TimeSeries  # noqa: E402
+from ._scales import Scales, Scene, quasi_static_phi, scales  # noqa: E402
+from ._simulate import simulate, simulate_dimensionless, solver_from_name  # noqa: E402
+from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area  # noqa: E402
+from ._solve import SolverConfig, Trajectory, default_solver, power_law_forcing, solve, solve_compiled, traced_config  # noqa: E402
+from ._status import Status  # noqa: E402
+from ._sweep import SweepResult, sweep  # noqa: E402
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "BaselineConfig",
-    "BaselineResult",
-    "baseline",
-    "simulate_baseline",
-    "DesignOutputs",
-    "DryImpact",
-    "auto_resolution",
-    "resolution",
-    "resolve",
+    "AbstractProfile",
     "Discretisation",
-    "GradientResult",
-    "Smoothing",
-    "smooth_bubble_volume",
-    "smooth_contact_area",
-    "value_and_grad",
-    "value_and_grad_dimensionless",
+    "DimensionlessScene",
+    "DryImpact",
     "ElasticKernel",
-    "EndObservables",
     "Forcing",
+    "GradientCheck",
+    "GradientResult",
     "GridConfig",
+    "OBJECTIVES",
+    "Observables",
+    "PowerLaw",
     "QuasiStaticWarning",
     "RadialGrid",
     "Scales",
     "Scene",
     "SimulationResult",
+    "Smoothing",
     "SolverConfig",
-    "SweepResult",
     "Status",
+    "SweepResult",
+    "TabulatedProfile",
     "TimeSeries",
     "Trajectory",
+    "TwoPower",
+    "auto_resolution",
+    "central_difference",
+    "check_gradient",
     "clustered_grid",
     "default_solver",
     "discretise",
     "dry_contact",
     "elastic_kernel",
-    "end_observables",
+    "fd_step",
+    "normalised_k",
+    "observe",
     "power_law_forcing",
+    "profile_forcing",
     "quasi_static_phi",
+    "resolution",
+    "resolve",
     "scales",
+    "scenes",
     "simulate",
     "simulate_dimensionless",
+    "smooth_bubble_volume",
+    "smooth_contact_area",
     "solve",
     "solve_compiled",
-    "traced_config",
     "solver_from_name",
     "sweep",
+    "traced_config",
     "uniform_grid",
+    "value_and_grad",
+    "value_and_grad_dimensionless",
     "vector_field",
 ]

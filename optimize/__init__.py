@@ -12,14 +12,15 @@ command line ``ehl-optimize`` (cli.py).
 import ehl_jax  # noqa: F401  (float64, BLAS threads)
 
 from .design import PowerLawDesign, normalised_k
-from .family import FamilyScene, TwoPowerDesign, value_and_grad_family
+from .design import AbstractDesign
+from .family import TwoPowerDesign, value_and_grad_family
 from .loop import History, make_optimizer, numerics, resume, run
 from .objectives import Evaluation, Objective, bubble, combined, contact, from_name
 from .scene import default_scene, soft_scene
 
 __all__ = [
     "Evaluation",
-    "FamilyScene",
+    "AbstractDesign",
     "TwoPowerDesign",
     "value_and_grad_family",
     "History",

@@ -7,7 +7,7 @@ reparameterisation, so that any unconstrained vector theta maps to an admissible
     n  = n_lo + (n_hi - n_lo) sigmoid(z_n)       (default [1, 16], the simulator's range)
     k  = exp(z_k),   V0 = exp(z_V)
 
-With ``normalise=R`` (the paper's normalisation, physics.md section 7) every profile passes
+With ``normalise=R`` (the paper's normalisation, docs/model.md section 7) every profile passes
 through z = R/10 at r = R/sqrt(5): k(n) = 5^(1 - n/2) R^(n-1), so k follows n and is not free.
 
 The map theta -> (n, k, approach_speed) is a small jax function; the loop differentiates it
@@ -16,15 +16,16 @@ with jax.vjp and chains it with the simulator's gradient in (n, k, approach_spee
 
 from __future__ import annotations
 
+import abc
 import math
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ehl_jax.scenes import normalised_k
+from ehl_jax import normalised_k
 
-__all__ = ["PowerLawDesign", "normalised_k", "PHYSICAL_NAMES"]
+__all__ = ["AbstractDesign", "PowerLawDesign", "normalised_k", "PHYSICAL_NAMES"]
 
 # names of the physical design values, as the Scene and ehl_jax.value_and_grad spell them
 PHYSICAL_NAMES = ("n", "k", "approach_speed")
@@ -40,7 +41,59 @@ def _canonical(name: str) -> str:
         raise ValueError(f"vary={name!r}: allowed are n, k, V0") from None
 
 
-class PowerLawDesign(eqx.Module):
+class AbstractDesign(eqx.Module):
+    """A design space: unconstrained optimiser variables theta (a dict of arrays) <-> a scene.
+
+    ``names``: the free physical names; ``initial(scene)``: theta of a scene; ``to_physical``:
+    theta -> physical values (jax, differentiable); ``scene(theta, scene)``: the scene of a
+    design; ``wrt()``: the parameters whose simulator gradient the chain rule needs;
+    ``chain``: d J / d theta from d J / d(physical); ``at_bound``: a note when a bound is active;
+    ``profile``: f(r) [m] of a physical design; ``to_dict``/``from_dict``: its settings.
+    """
+
+    @abc.abstractmethod
+    def to_physical(self, theta: dict, scene) -> dict: ...
+
+    @abc.abstractmethod
+    def initial(self, scene) -> dict: ...
+
+    @abc.abstractmethod
+    def physical_scene(self, physical: dict, scene):
+        """The scene (material and V0 of ``scene``) of the physical design values."""
+
+    def scene(self, theta: dict, scene):
+        """The scene of theta (python floats)."""
+        return self.physical_scene({k: float(v) for k, v in self.to_physical(theta, scene).items()}, scene)
+
+    @abc.abstractmethod
+    def wrt(self) -> tuple[str, ...]: ...
+
+    @abc.abstractmethod
+    def chain(self, theta: dict, scene, physical_grad: dict) -> dict: ...
+
+    @abc.abstractmethod
+    def at_bound(self, params: dict) -> str: ...
+
+    @abc.abstractmethod
+    def profile(self, physical: dict, r): ...
+
+    @abc.abstractmethod
+    def to_dict(self) -> dict: ...
+
+
+def design_from_dict(data: dict) -> AbstractDesign:
+    """The design of a saved ``to_dict``."""
+    family = data.get("family", "power_law")
+    if family == "power_law":
+        return PowerLawDesign.from_dict(data)
+    if family == "two_power":
+        from .family import TwoPowerDesign  # noqa: PLC0415 (family imports this module)
+
+        return TwoPowerDesign.from_dict(data)
+    raise ValueError(f"design family={family!r}: allowed are power_law, two_power")
+
+
+class PowerLawDesign(AbstractDesign):
     """f(r) = r^n/(2k) with n, k, V0 each free (in ``vary``) or fixed at the scene's value.
 
     vary: names among "n", "k", "V0" (alias "approach_speed"). normalise: a radius R [m]; k
@@ -68,7 +121,7 @@ class PowerLawDesign(eqx.Module):
             raise ValueError(f"n_bounds={self.n_bounds!r}: need 1 <= lo < hi <= 16")
 
     @property
-    def names(self) -> tuple[str, ...]:
+    def names(self) -> tuple[str, ...]:  # type: ignore[override]
         """The free physical names (canonical: n, k, approach_speed), in a fixed order."""
         chosen = {_canonical(v) for v in self.vary}
         return tuple(name for name in PHYSICAL_NAMES if name in chosen)
@@ -107,10 +160,19 @@ class PowerLawDesign(eqx.Module):
                 theta[name] = math.log(value)
         return {k: jnp.asarray(v, jnp.float64) for k, v in theta.items()}
 
-    def scene(self, theta: dict, scene):
-        """The scene with the design's (n, k, approach_speed) put in (python floats)."""
-        values = {k: float(v) for k, v in self.to_physical(theta, scene).items()}
-        return eqx.tree_at(lambda s: (s.n, s.k, s.approach_speed), scene, (values["n"], values["k"], values["approach_speed"]))
+    def physical_scene(self, values: dict, scene):
+        """The scene with the design's (n, k, approach_speed) put in."""
+        return eqx.tree_at(lambda s: (s.profile.n, s.profile.k, s.approach_speed), scene,
+                           (values["n"], values["k"], values["approach_speed"]))
+
+    def at_bound(self, params: dict) -> str:
+        lo, hi = self.n_bounds
+        if "n" in self.names:
+            if params["n"] - lo < 1e-3 * (hi - lo):
+                return f"; n at its lower bound {lo:g}"
+            if hi - params["n"] < 1e-3 * (hi - lo):
+                return f"; n at its upper bound {hi:g}"
+        return ""
 
     def wrt(self) -> tuple[str, ...]:
         """Physical fields whose simulator gradient the chain rule needs."""

@@ -2,7 +2,7 @@
 
     f(r) = a1 r^n1 + a2 r^n2        (SI, n1 < n2, a1, a2 >= 0)
 
-with f(R/sqrt(5)) = R/10 (physics.md section 7). The constraint eliminates a2; a1 is kept in
+with f(R/sqrt(5)) = R/10 (docs/model.md section 7). The constraint eliminates a2; a1 is kept in
 [0, a1_max], a1_max = (R/10) / r0^n1 (r0 = R/sqrt(5), the a1 at which a2 = 0), by a sigmoid.
 Written with the share s = a1 / a1_max in [0, 1] of the pass-through height carried by r^n1:
 
@@ -22,18 +22,13 @@ and "family optimum at the bound" compare shapes of the same tip class. (A bound
 at r = 0 would exclude every n1 < 2 and one on the slope is met by every n1 > 1: neither limits
 how sharp the tip gets for 1 < n1 < 2.)
 
-Simulation: the dry-contact scales (H, L, St) are those of the reference power law through the
-same pass-through point with the share-weighted exponent n_ref = s n1 + (1 - s) n2
-(k_ref = 5^(1 - n_ref/2) R^(n_ref - 1)), traced (as ehl_jax.value_and_grad traces its scales); the
-dimensionless profile is f(rho L)/H on the cells and at R_out; the grid is
-ehl_jax.discretise(grid_config, n_ref, St) at the primal values (clustered at the reference's dry
-rim). n_ref rather than n1: at s = 0 the family is exactly the power law n2 and so is its grid
-(with the reference n1 = 1.5 a parabola's rim falls off the clustered cells: at 48 cells its bubble
-came out 2.8x too large with a spurious contact). The loop's log line shows n = n_ref, k = k_ref. ehl_jax.solve runs the Forcing directly; the outputs are ehl_jax's
-DesignOutputs, so optimize's objectives apply unchanged.
-
-Loop adapter: ``TwoPowerDesign.scene`` returns a ``FamilyScene`` (the base scene plus the family's
-parameters); optimize.objectives evaluates such a scene through its ``value_and_grad`` method.
+The profile is ``ehl_jax.TwoPower`` and a design is an ``ehl_jax.Scene`` holding it: its scales
+(H, L, St) are those of the reference power law through the same pass-through point with the
+share-weighted exponent n_ref = s n1 + (1 - s) n2, traced, and its grid that of the reference
+(clustered at its dry rim). n_ref rather than n1: at s = 0 the family is exactly the power law n2
+and so is its grid (with the reference n1 = 1.5 a parabola's rim falls off the clustered cells: at
+48 cells its bubble came out 2.8x too large with a spurious contact). The loop's log line shows
+n = n_ref, k = k_ref. Gradients go through ``ehl_jax.value_and_grad`` like any other profile.
 """
 
 from __future__ import annotations
@@ -45,25 +40,11 @@ import jax
 import jax.numpy as jnp
 
 import ehl_jax
-from ehl_jax.dynamics import Forcing, gap, split_state
-from ehl_jax.gradients import (
-    DEFAULT_CONTACT_THRESHOLD,
-    DesignOutputs,
-    _config_for,
-    _differentiate,
-    _package,
-    _resolve,
-)
-from ehl_jax.observables import bubble_volume, dimple_depth
-from ehl_jax.results import build_result
-from ehl_jax.scales import scales
-from ehl_jax.smooth import Smoothing, smooth_bubble_volume, smooth_contact_area, soft_min
-from ehl_jax.solve import solve
 
-from .design import normalised_k
+from .design import AbstractDesign, normalised_k
 
-__all__ = ["TwoPowerDesign", "FamilyScene", "FAMILY_NAMES", "family_profile", "value_and_grad_family", "reference_scene",
-           "simulate_family"]
+__all__ = ["TwoPowerDesign", "FAMILY_NAMES", "family_profile", "family_scene", "value_and_grad_family",
+           "simulate_family", "discretise_family"]
 
 FAMILY_NAMES = ("n1", "n2", "s")
 _MARGIN = 1e-6
@@ -71,9 +52,7 @@ _MARGIN = 1e-6
 
 def family_profile(r, n1, n2, s, radius):
     """f(r) [m] = (R/10) [s (r/r0)^n1 + (1-s) (r/r0)^n2], r0 = R/sqrt(5); jax or numpy."""
-    r0 = radius / math.sqrt(5.0)
-    x = r / r0
-    return 0.1 * radius * (s * x**n1 + (1.0 - s) * x**n2)
+    return ehl_jax.TwoPower(n1, n2, s, radius).height(r)
 
 
 def amplitudes(n1, n2, s, radius):
@@ -87,114 +66,32 @@ def reference_exponent(n1, n2, s):
     return s * n1 + (1.0 - s) * n2
 
 
-def reference_scene(base, n1, radius):
-    """The power-law scene r^n1/(2 k_ref) through the same pass-through point (its scales are used)."""
-    return eqx.tree_at(lambda sc: (sc.n, sc.k), base, (n1, normalised_k(n1, radius)))
-
-
-def family_forcing(model, base, n1, n2, s, radius):
-    """(reference scales, Forcing): the dimensionless family profile f(rho L)/H on the cells and at R_out."""
-    sc = scales(reference_scene(base, reference_exponent(n1, n2, s), radius))
-
-    def profile(rho):
-        return family_profile(rho * sc.radius, n1, n2, s, radius) / sc.height
-
-    return sc, Forcing(sc.stokes, profile(model.grid.centres), profile(model.grid.faces[-1]))
+def family_scene(base: ehl_jax.Scene, n1, n2, s, radius) -> ehl_jax.Scene:
+    """The base scene's material and V0 with the family profile (n1, n2, s) through R's pass-through point."""
+    return ehl_jax.Scene(ehl_jax.TwoPower(n1, n2, s, radius), base.approach_speed, base.mass, base.e_star,
+                         base.viscosity, base.density, base.poisson)
 
 
 def simulate_family(base, n1, n2, s, radius, *, grid=None, config=None) -> ehl_jax.SimulationResult:
-    """Forward run of the family profile (n1, n2, s) through R's pass-through point, with the
-    base scene's material and V0; the result carries the reference power law's scales."""
-    base = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float64), base)
-    n_ref = reference_exponent(n1, n2, s)
-    model = discretise_family(base, n_ref, radius, grid)
-    config = config or ehl_jax.SolverConfig()
-    sc, forcing = family_forcing(model, base, *(jnp.asarray(v, jnp.float64) for v in (n1, n2, s)), radius)
-    trajectory = solve(forcing, model, config)
-    return build_result(trajectory, forcing, model, n_ref, config.initial_position, sc)
+    """Forward run of the family profile; the result carries the reference power law's scales."""
+    return ehl_jax.simulate(family_scene(base, n1, n2, s, radius), grid=grid, config=config)
 
 
-@eqx.filter_jit
-def _family_value_and_grad(objective, params, fixed, base, radius, model, config, smoothing, threshold_m, mode):
-    def fn(p):
-        v = {**fixed, **p}
-        n1, n2, s = v["n1"], v["n2"], v["s"]
-        sc, forcing = family_forcing(model, base, n1, n2, s, radius)
-        height, length = sc.height, sc.radius
-        trajectory = solve(forcing, model, config)
-        state = split_state(trajectory.end_state)
-        h = gap(state, forcing)
-        volume = smooth_bubble_volume(model.grid, h, smoothing)
-        threshold = DEFAULT_CONTACT_THRESHOLD if threshold_m is None else threshold_m / height
-        area = smooth_contact_area(model.grid, h, threshold)
-        out = DesignOutputs(
-            bubble_volume=volume,
-            bubble_volume_exact=bubble_volume(model, h),
-            bubble_volume_physical=volume * sc.volume,
-            contact_area=area,
-            contact_area_physical=area * length**2,
-            dimple_depth=dimple_depth(h),
-            h_min=soft_min(model.grid, h, smoothing)[0],
-            t_end=trajectory.t_end,
-            u_center=state.displacement[0],
-        )
-        return objective(out), trajectory.status
-
-    return _differentiate(fn, params, mode)
-
-
-def discretise_family(base, n1, radius, grid=None):
-    """Grid and kernel of the reference power law (exponent n1, primal values)."""
-    n1 = ehl_jax.api.check_exponent(float(n1))
-    base = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float64), base)
-    stokes = float(scales(reference_scene(base, n1, radius)).stokes)
-    return ehl_jax.discretise(grid or ehl_jax.GridConfig(), n1, stokes)
+def discretise_family(base, n_ref, radius, grid=None):
+    """Grid and kernel of the reference power law of exponent n_ref (primal values)."""
+    reference = eqx.tree_at(lambda sc: sc.profile, base, ehl_jax.PowerLaw(float(n_ref), normalised_k(float(n_ref), radius)))
+    return ehl_jax.discretise(grid or ehl_jax.GridConfig(), float(n_ref), float(ehl_jax.scales(reference).stokes))
 
 
 def value_and_grad_family(objective, base, params: dict, radius: float, wrt=FAMILY_NAMES, *, config=None, grid=None,
-                          model=None, smoothing: Smoothing = Smoothing(), contact_threshold=None, mode: str = "forward"):
-    """Objective of the family scene (base's m, E*, eta, V0; params n1, n2, s) and its gradient in ``wrt``.
-
-    Same conventions as ehl_jax.value_and_grad: objective a DesignOutputs name or callable;
-    model a prebuilt discretisation (to keep the grid fixed, e.g. for finite differences);
-    failed runs give NaN with their status.
-    """
-    wrt = (wrt,) if isinstance(wrt, str) else tuple(wrt)
-    if not wrt or any(w not in FAMILY_NAMES for w in wrt):
-        raise ValueError(f"wrt={wrt!r}: allowed are {', '.join(FAMILY_NAMES)}")
+                          model=None, smoothing: ehl_jax.Smoothing = ehl_jax.Smoothing(), contact_threshold=None):
+    """``ehl_jax.value_and_grad`` of the family scene (base's m, E*, eta, V0; params n1, n2, s)."""
     values = {k: float(params[k]) for k in FAMILY_NAMES}
-    if not (1.0 <= values["n1"] <= values["n2"] <= 16.0) or not (0.0 <= values["s"] <= 1.0):
-        raise ValueError(f"params={values!r}: need 1 <= n1 <= n2 <= 16 and 0 <= s <= 1")
-    model = model or discretise_family(base, reference_exponent(values["n1"], values["n2"], values["s"]), radius, grid)
-    base = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float64), base)
-    p = {k: jnp.asarray(values[k], jnp.float64) for k in wrt}
-    fixed = {k: jnp.asarray(values[k], jnp.float64) for k in FAMILY_NAMES if k not in wrt}
-    threshold = None if contact_threshold is None else jnp.asarray(contact_threshold, jnp.float64)
-    value, grads, status = _family_value_and_grad(_resolve(objective), p, fixed, base, jnp.asarray(radius, jnp.float64),
-                                                  model, _config_for(mode, config), smoothing, threshold, mode)
-    return _package(value, grads, status)
+    return ehl_jax.value_and_grad(objective, family_scene(base, *values.values(), radius), wrt, config=config,
+                                  grid=grid, model=model, smoothing=smoothing, contact_threshold=contact_threshold)
 
 
-class FamilyScene(eqx.Module):
-    """A scene of the family: the base ehl_jax.Scene (material, V0) and (n1, n2, s) at radius R."""
-
-    base: ehl_jax.Scene
-    n1: float
-    n2: float
-    s: float
-    radius: float
-
-    @property
-    def reference(self) -> ehl_jax.Scene:
-        """The reference power-law scene (its scales: the objectives' units and threshold)."""
-        return reference_scene(self.base, reference_exponent(self.n1, self.n2, self.s), self.radius)
-
-    def value_and_grad(self, objective, wrt, *, grid=None, config=None, model=None, contact_threshold=None, mode="forward"):
-        return value_and_grad_family(objective, self.base, {"n1": self.n1, "n2": self.n2, "s": self.s}, self.radius, wrt,
-                                     config=config, grid=grid, model=model, contact_threshold=contact_threshold, mode=mode)
-
-
-class TwoPowerDesign(eqx.Module):
+class TwoPowerDesign(AbstractDesign):
     """f(r) = a1 r^n1 + a2 r^n2 through z = R/10 at r = R/sqrt(5); n_min <= n1 < n2 < n_max; see the module docstring.
 
     radius: R [m]. n_min: the tip-sharpness bound (default 1.5). Initial values: ``start``
@@ -228,7 +125,7 @@ class TwoPowerDesign(eqx.Module):
         s = jax.nn.sigmoid(theta["s"])
         a1, a2 = amplitudes(n1, n2, s, self.radius)
         # n, k, approach_speed: the reference power law (the loop's log line and plots read them)
-        v = jnp.asarray(getattr(scene, "base", scene).approach_speed if scene is not None else jnp.nan, jnp.float64)
+        v = jnp.asarray(scene.approach_speed if scene is not None else jnp.nan, jnp.float64)
         n_ref = reference_exponent(n1, n2, s)
         return {"n1": n1, "n2": n2, "s": s, "a1": a1, "a2": a2, "n": n_ref, "k": normalised_k(n_ref, self.radius),
                 "approach_speed": v}
@@ -242,10 +139,8 @@ class TwoPowerDesign(eqx.Module):
         q2 = clip((n2 - n1) / (self.n_max - n1))
         return {k: jnp.asarray(v, jnp.float64) for k, v in (("n1", logit(q1)), ("n2", logit(q2)), ("s", logit(clip(s))))}
 
-    def scene(self, theta: dict, scene) -> FamilyScene:
-        base = getattr(scene, "base", scene)
-        p = {k: float(v) for k, v in self.to_physical(theta, base).items()}
-        return FamilyScene(base, p["n1"], p["n2"], p["s"], float(self.radius))
+    def physical_scene(self, p: dict, scene) -> ehl_jax.Scene:
+        return family_scene(scene, p["n1"], p["n2"], p["s"], float(self.radius))
 
     def chain(self, theta: dict, scene, physical_grad: dict) -> dict:
         _, vjp = jax.vjp(lambda t: {k: v for k, v in self.to_physical(t, scene).items() if k in FAMILY_NAMES}, theta)

@@ -28,15 +28,18 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
+import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
 
 import ehl_jax
-from ehl_jax.io import _jsonable, scene_to_dict, versions
+from ehl_jax.io import config_from_settings, config_to_settings, grid_from_dict, grid_to_dict, scene_from_settings
+from ehl_jax.io import scene_to_settings, versions
+from ehl_jax.io._files import _jsonable
 
-from .design import PowerLawDesign
+from .design import AbstractDesign, design_from_dict
 from .objectives import Objective
 
 __all__ = ["History", "run", "resume", "make_optimizer", "OPTIMIZER_NAMES", "numerics"]
@@ -86,7 +89,9 @@ def numerics(n_cells: int = 100, clustered: bool = True, rtol: float | None = No
     if not isinstance(n_cells, int) or n_cells < 16:
         raise ValueError(f"n_cells={n_cells!r}: need an integer >= 16")
     tol = {k: v for k, v in (("rtol", rtol), ("atol", atol)) if v is not None}
-    return ehl_jax.GridConfig(n_cells=n_cells, clustered=clustered), ehl_jax.SolverConfig(**tol)
+    # forward mode: value and gradient in the few design parameters cost least (benchmarks/gradient.py)
+    config = ehl_jax.SolverConfig(adjoint=diffrax.ForwardMode(), **tol)
+    return ehl_jax.GridConfig(n_cells=n_cells, clustered=clustered), config
 
 
 # --- helpers ---------------------------------------------------------------------------------
@@ -164,18 +169,6 @@ def _best(iterates: list) -> dict:
     return min(ok, key=lambda it: it["objective"])
 
 
-def _at_bound(design: PowerLawDesign, params: dict) -> str:
-    if hasattr(design, "at_bound"):  # optimize.family.TwoPowerDesign
-        return design.at_bound(params)
-    lo, hi = design.n_bounds
-    if "n" in design.names:
-        if params["n"] - lo < 1e-3 * (hi - lo):
-            return f"; n at its lower bound {lo:g}"
-        if hi - params["n"] < 1e-3 * (hi - lo):
-            return f"; n at its upper bound {hi:g}"
-    return ""
-
-
 # --- the loop --------------------------------------------------------------------------------
 def _loop(design, objective, scene, optimizer, opt_name, lr, *, steps, ftol, gtol, max_retries, grid, config,
           out, log, iterates, opt_state, started):
@@ -243,7 +236,7 @@ def _loop(design, objective, scene, optimizer, opt_name, lr, *, steps, ftol, gto
         if small_changes >= 2:
             stop = "converged: objective change below ftol twice"
             break
-    stop += _at_bound(design, iterates[-1]["params"] if iterates[-1]["status"] != "step_failed" else last["params"])
+    stop += design.at_bound(iterates[-1]["params"] if iterates[-1]["status"] != "step_failed" else last["params"])
     return History(iterates, stop, _best(iterates), time.perf_counter() - started, out)
 
 
@@ -259,16 +252,16 @@ def _config_dict(design, objective, scene, opt_name, lr, grid, config, settings)
     return {
         "design": design.to_dict(),
         "objective": objective.to_dict(),
-        "scene": scene_to_dict(getattr(scene, "base", scene)),
+        "scene": scene_to_settings(scene),
         "optimizer": {"name": opt_name, "learning_rate": lr},
-        "numerics": {"n_cells": grid.n_cells, "clustered": grid.clustered, "rtol": config.rtol, "atol": config.atol},
+        "numerics": {"grid": grid_to_dict(grid), "solver": config_to_settings(config)},
         "settings": settings,
         "versions": versions(),
     }
 
 
 def run(
-    design: PowerLawDesign,
+    design: AbstractDesign,
     objective: Objective,
     scene,
     optimizer: str = "adam",
@@ -345,16 +338,11 @@ def resume(out, steps: int = 10, *, plots: bool = True, log: Callable[[str], Non
     iterates = [it for it in iterates if it["status"] != "step_failed"] or iterates
     for it in iterates:  # JSON null -> NaN
         it["objective"] = float("nan") if it["objective"] is None else it["objective"]
-    if cfg["design"].get("family") == "two_power":
-        from .family import TwoPowerDesign
-
-        design = TwoPowerDesign.from_dict(cfg["design"])
-    else:
-        design = PowerLawDesign.from_dict(cfg["design"])
+    design = design_from_dict(cfg["design"])
     objective = Objective.from_dict(cfg["objective"])
-    scene = ehl_jax.Scene(**cfg["scene"])
-    num = cfg["numerics"]
-    grid, config = numerics(num["n_cells"], num["clustered"], num["rtol"], num["atol"])
+    scene = scene_from_settings(cfg["scene"])
+    grid = grid_from_dict(cfg["numerics"]["grid"])
+    config = config_from_settings(cfg["numerics"]["solver"])
     opt_name, lr = cfg["optimizer"]["name"], cfg["optimizer"]["learning_rate"]
     opt = make_optimizer(opt_name, lr)
     settings = cfg["settings"]
@@ -394,11 +382,4 @@ def _finish(history: History, design, scene, grid, config, plots: bool, log) -> 
 
 
 def _simulate_design(design, p: dict, scene, grid, config) -> ehl_jax.SimulationResult:
-    base = getattr(scene, "base", scene)
-    if hasattr(design, "at_bound"):  # optimize.family.TwoPowerDesign
-        from .family import simulate_family
-
-        return simulate_family(base, p["n1"], p["n2"], p["s"], design.radius, grid=grid, config=config)
-    sc = ehl_jax.Scene(n=p["n"], k=p["k"], approach_speed=p["approach_speed"], mass=base.mass, e_star=base.e_star,
-                       viscosity=base.viscosity, density=base.density, poisson=base.poisson)
-    return ehl_jax.simulate(sc, grid=grid, config=config)
+    return ehl_jax.simulate(design.physical_scene(p, scene), grid=grid, config=config)

@@ -40,7 +40,7 @@ class _Weighted(eqx.Module):
     coefficients: jax.Array
 
     def __call__(self, out):
-        return self.coefficients[0] * out.bubble_volume_physical + self.coefficients[1] * out.contact_area_physical
+        return self.coefficients[0] * out.bubble_volume_smooth_physical + self.coefficients[1] * out.contact_area_physical
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,7 +63,8 @@ class Objective:
     """J = w_bubble Omega/Omega_ref - w_area A/A_ref (minimised); see the module docstring.
 
     contact_threshold [m], bubble_ref [m^3], area_ref [m^2]: None until ``calibrate`` fills
-    them from the initial scene. mode: "forward" (default) or "reverse" differentiation.
+    them from the initial scene. The AD mode is the SolverConfig's adjoint (the loop's default:
+    forward mode).
     """
 
     name: str = "bubble"
@@ -72,7 +73,6 @@ class Objective:
     contact_threshold: float | None = None
     bubble_ref: float | None = None
     area_ref: float | None = None
-    mode: str = "forward"
 
     def __post_init__(self):
         for field in ("w_bubble", "w_area"):
@@ -83,8 +83,6 @@ class Objective:
             raise ValueError("weights: w_bubble and w_area are both 0; the objective would be constant")
         if self.contact_threshold is not None and not (math.isfinite(self.contact_threshold) and self.contact_threshold > 0):
             raise ValueError(f"contact_threshold={self.contact_threshold!r}: must be > 0 [m]")
-        if self.mode not in ("forward", "reverse"):
-            raise ValueError(f"mode={self.mode!r}: allowed are 'forward', 'reverse'")
 
     @property
     def calibrated(self) -> bool:
@@ -98,10 +96,6 @@ class Objective:
         return jnp.asarray([self.w_bubble / self.bubble_ref, -self.w_area / self.area_ref])
 
     def _call(self, scene, wrt, coefficients, grid, config, model=None):
-        if hasattr(scene, "value_and_grad"):  # a design-specific scene (optimize.family.FamilyScene)
-            result = scene.value_and_grad(_Weighted(coefficients), wrt, grid=grid, config=config, model=model,
-                                          contact_threshold=self.contact_threshold, mode=self.mode)
-            return Evaluation(float(result.value), dict(result.gradient), result.status, result.message)
         result = ehl_jax.value_and_grad(
             _Weighted(coefficients),
             scene,
@@ -110,13 +104,12 @@ class Objective:
             config=config,
             model=model,
             contact_threshold=jnp.asarray(self.contact_threshold, jnp.float64),
-            mode=self.mode,
         )
         return Evaluation(float(result.value), dict(result.gradient), result.status, result.message)
 
     def calibrate(self, scene, wrt, *, grid=None, config=None) -> "Objective":
         """A copy with the threshold and the references set from the initial ``scene``."""
-        sc = ehl_jax.scales(getattr(scene, "reference", scene))  # a FamilyScene: its reference power law
+        sc = ehl_jax.scales(scene)  # the scales of the profile's reference power law
         threshold = self.contact_threshold
         if threshold is None:
             threshold = 1e-3 * float(sc.height)

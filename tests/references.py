@@ -36,7 +36,7 @@ def boussinesq_quadrature(r, pressure, s_max, breakpoints=()):
 
 
 STRETCH_FACTORS = {1: math.pi / 2, 2: 2.0, 3: 3 * math.pi / 4, 6: 16 / 5}
-DELTA_MAX_PARABOLA = 0.9745  # physics.md section 6, (15/16)^(2/5) to 4 digits
+DELTA_MAX_PARABOLA = 0.9745  # docs/model.md section 6, (15/16)^(2/5) to 4 digits
 A_PARABOLA = 15 / 16
 
 

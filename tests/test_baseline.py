@@ -1,11 +1,11 @@
-"""The first-order baseline scheme (ehl_jax.baseline, physics.md section 9)."""
+"""The first-order baseline scheme (ehl_jax.studies.baseline, docs/model.md section 9)."""
 
 import numpy as np
 import pytest
 import references as ref
 
-from ehl_jax import kernel
-from ehl_jax.baseline import BaselineConfig, baseline_model, nodal_bubble_volume, nodal_kernel, simulate_baseline
+from ehl_jax import _kernel as kernel
+from ehl_jax.studies.baseline import BaselineConfig, baseline_model, nodal_bubble_volume, nodal_kernel, simulate_baseline
 
 # ehl_jax.simulate_dimensionless(2.0, 1000.0) on its default configuration (clustered grid of
 # 200 cells, Kvaerno5 at rtol = atol = 1e-5). Against a converged run (800 cells, rtol 1e-7)
@@ -47,7 +47,7 @@ def test_nodal_kernel_shares_the_ring_kernel():
     faces = np.concatenate([[0.0], dr * (np.arange(32) + 0.5)])
     assert g.shape == (33, 32)
     np.testing.assert_array_equal(g, kernel.ring_kernel_at(dr * np.arange(33), faces))
-    # u(0) of a uniform unit pressure on [0, a] is 4 a / pi (physics.md section 5)
+    # u(0) of a uniform unit pressure on [0, a] is 4 a / pi (docs/model.md section 5)
     assert g[0].sum() == pytest.approx(ref.disk_center_displacement(faces[-1]), rel=1e-12)
 
 

@@ -5,10 +5,10 @@ import math
 import pytest
 
 import ehl_jax
-import ehl_jax.gradients
+import ehl_jax._gradients
 from cli_helpers import SCENE, SCENE_FLAGS, run_cli, strict_json
 from ehl_jax.cli import main
-from ehl_jax.discretise import default_rim_width, dry_rim_radius
+from ehl_jax._discretise import default_rim_width, dry_rim_radius
 
 # a tight solve, so that the central differences (step 1e-4 relative) are not swamped by
 # solver noise: at rtol = atol = 1e-8 the AD/FD agreement measured 6e-6 (n) and 6e-5 (St)
@@ -77,11 +77,11 @@ def test_physical_gradient_on_a_pinned_grid(tmp_path):
 
 
 def test_failed_run_exits_1_and_writes_nulls(tmp_path, monkeypatch):
-    def failed(objective, n, stokes, wrt, **kwargs):
+    def failed(objective, scene, wrt, **kwargs):
         nan = math.nan
         return ehl_jax.GradientResult(nan, {k: nan for k in wrt}, "max_steps", "max_steps reached")
 
-    monkeypatch.setattr(ehl_jax.gradients, "value_and_grad_dimensionless", failed)
+    monkeypatch.setattr(ehl_jax, "value_and_grad", failed)
     code, stdout = run_cli(["gradient", "--grid", "48", "--check-fd", "--out", str(tmp_path)])
     assert code == 1
     assert "finite differences skipped" in stdout

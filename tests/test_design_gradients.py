@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import ehl_jax
-from ehl_jax.dynamics import join_state, vector_field
-from ehl_jax.gradients import value_and_grad, value_and_grad_dimensionless
+from ehl_jax._dynamics import join_state, vector_field
+from ehl_jax._gradients import value_and_grad, value_and_grad_dimensionless
 
 TIGHT = ehl_jax.SolverConfig(rtol=1e-10, atol=1e-10)
 
@@ -60,9 +60,10 @@ def test_fd_matrix(n, stokes):
 @pytest.mark.parametrize("objective", ["bubble_volume", pytest.param("h_min", marks=pytest.mark.slow), pytest.param("dimple_depth", marks=pytest.mark.slow)])
 def test_reverse_matches_forward_mode(objective):
     model = model_for(3.0, 1000.0)
-    config = ehl_jax.SolverConfig(rtol=1e-8, atol=1e-8)
-    rev = value_and_grad_dimensionless(objective, 3.0, 1000.0, model=model, config=config, mode="reverse")
-    fwd = value_and_grad_dimensionless(objective, 3.0, 1000.0, model=model, config=config, mode="forward")
+    config = ehl_jax.SolverConfig(rtol=1e-8, atol=1e-8)  # RecursiveCheckpointAdjoint: reverse mode
+    forward = ehl_jax.SolverConfig(rtol=1e-8, atol=1e-8, adjoint=diffrax.ForwardMode())
+    rev = value_and_grad_dimensionless(objective, 3.0, 1000.0, model=model, config=config)
+    fwd = value_and_grad_dimensionless(objective, 3.0, 1000.0, model=model, config=forward)
     for name in ("n", "stokes"):
         assert rev.gradient[name] == pytest.approx(fwd.gradient[name], rel=1e-8)
 
@@ -100,7 +101,7 @@ def test_physical_gradient_is_chain_rule_through_stokes_and_scales():
     dimless = value_and_grad_dimensionless("bubble_volume", n, stokes, wrt=("stokes",), config=config, grid=grid)
     unit = float(sc.volume)
     omega, d_omega_dlnst = dimless.value, dimless.gradient["stokes"] * stokes
-    # physics.md section 3: dlnSt/dlnk = -10/(2n+1), dlnSt/dlnV0 = (6n-7)/(2n+1),
+    # docs/model.md section 3: dlnSt/dlnk = -10/(2n+1), dlnSt/dlnV0 = (6n-7)/(2n+1),
     # dln(H L^2)/dlnk = 3/(2n+1), dln(H L^2)/dlnV0 = (2n+4)/(2n+1)
     expected_k = unit * (omega * 3 + d_omega_dlnst * -10) / (2 * n + 1) / scene.k
     expected_v = unit * (omega * (2 * n + 4) + d_omega_dlnst * (6 * n - 7)) / (2 * n + 1) / scene.approach_speed
@@ -134,8 +135,9 @@ def test_bad_gradient_arguments():
         value_and_grad_dimensionless("volume", 3.0, 1000.0)
     with pytest.raises(ValueError, match="wrt="):
         value_and_grad_dimensionless("bubble_volume", 3.0, 1000.0, wrt=("k",))
-    with pytest.raises(ValueError, match="mode="):
-        value_and_grad_dimensionless("bubble_volume", 3.0, 1000.0, grid=ehl_jax.GridConfig(n_cells=32), mode="sideways")
+    with pytest.raises(ValueError, match="adjoint="):  # the AD mode is the config's adjoint
+        value_and_grad_dimensionless("bubble_volume", 3.0, 1000.0, grid=ehl_jax.GridConfig(n_cells=32),
+                                     config=ehl_jax.SolverConfig(adjoint="sideways"))
 
 
 @pytest.mark.slow

@@ -6,7 +6,7 @@ import references as ref
 from scipy import integrate
 
 from ehl_jax import dry_contact as dc
-from ehl_jax.api import check_exponent
+from ehl_jax._checks import check_exponent
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 6])

@@ -3,7 +3,7 @@ import pytest
 import references as ref
 
 from ehl_jax import clustered_grid, elastic_kernel, uniform_grid
-from ehl_jax.kernel import disk_displacement, ring_kernel
+from ehl_jax._kernel import disk_displacement, ring_kernel
 
 
 def hertz_error(n_cells):
@@ -15,7 +15,7 @@ def hertz_error(n_cells):
 
 
 def test_hertz_displacement_inside_contact():
-    # physics.md section 10: 1.6e-4 with 400 uniform cells on [0, 3]
+    # docs/model.md section 10: 1.6e-4 with 400 uniform cells on [0, 3]
     assert hertz_error(400) < 2.5e-4
 
 

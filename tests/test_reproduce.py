@@ -8,7 +8,7 @@ import math
 import pytest
 
 from ehl_jax.cli import main
-from ehl_jax.reproduce import PAPER_TABLE, paper_table_value
+from ehl_jax.studies.reproduce import PAPER_TABLE, paper_table_value
 
 FILES = ("figure2.png", "figure3.png", "timeseries.png", "sweep.png", "refinement.png", "report.md", "report.json")
 
@@ -30,7 +30,7 @@ def test_files_written(report):
 
 
 def test_printed_table_is_the_pure_power_of_c_over_v():
-    # physics.md section 7: exponents 6/35 (n = 3) and 24/65 (n = 6), prefactors dropped
+    # docs/model.md section 7: exponents 6/35 (n = 3) and 24/65 (n = 6), prefactors dropped
     assert paper_table_value(3, 100) == pytest.approx(100 ** (6 / 35), rel=1e-14)
     assert paper_table_value(6, 1000) == pytest.approx(1000 ** (24 / 65), rel=1e-14)
     for (n, ratio), printed in PAPER_TABLE.items():

@@ -1,11 +1,11 @@
-"""ehl_jax.resolution: the automatic grid meets its accuracy at lower cost, and the dry
+"""ehl_jax._resolution: the automatic grid meets its accuracy at lower cost, and the dry
 shortcut answers only where the film changes the rebound time by less than asked."""
 
 import pytest
 
 import ehl_jax
 from ehl_jax import dry_contact
-from ehl_jax.resolution import (
+from ehl_jax._resolution import (
     DryImpact,
     auto_resolution,
     dry_impact,

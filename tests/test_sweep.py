@@ -1,4 +1,4 @@
-"""Batched sweeps (ehl_jax.sweep) and the `ehl-jax sweep` command.
+"""Batched sweeps (ehl_jax._sweep) and the `ehl-jax sweep` command.
 
 Every batched solve here shares one compiled program: N = 32 cells, batches of 4 scenes and
 max_steps = 120. That limit lies between the scenes' step counts at N = 32 (accepted plus
@@ -25,8 +25,8 @@ import pytest
 
 import ehl_jax
 from ehl_jax.cli import main
-from ehl_jax.dynamics import gap, split_state
-from ehl_jax.sweep import TABLE_FIELDS, solve_batch, solve_independent, stack, sweep
+from ehl_jax._dynamics import gap, split_state
+from ehl_jax._sweep import TABLE_FIELDS, solve_batch, solve_independent, stack, sweep
 
 GRID = ehl_jax.GridConfig(n_cells=32)
 CONFIG = ehl_jax.SolverConfig(max_steps=120)
@@ -194,7 +194,7 @@ def test_cli_rejects_bad_input(tmp_path, capsys, flags, message):
 
 MULTI_DEVICE = """
 import jax, ehl_jax
-from ehl_jax.sweep import sweep
+from ehl_jax._sweep import sweep
 assert jax.local_device_count() == 2
 grid = ehl_jax.GridConfig(n_cells=32)
 res = sweep([2.0, 3.0], [100.0], grid=grid, batch_size=1)

@@ -1,0 +1,100 @@
+"""Central finite differences and the gradient check: AD against FD on a pinned grid.
+
+One step rule everywhere: h = relative_step |x| (relative_step where x = 0), and the
+difference (f(x + h) - f(x - h)) / 2h, whose truncation error is O(h^2) and whose noise is
+about tol |f| / h from the adaptive solver (use tight tolerances, e.g. 1e-8, for a tight check).
+The grid and kernel are built once at the base point and reused by the shifted runs, so that
+the difference sees the same discretisation as the derivative.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Sequence
+
+import equinox as eqx
+import jax.numpy as jnp
+
+from ._gradients import GradientResult, _as_arrays, _check_wrt, _get, scene_model, value_and_grad
+from ._smooth import Smoothing
+
+__all__ = ["fd_step", "central_difference", "GradientCheck", "check_gradient", "relative_difference"]
+
+RELATIVE_STEP = 1e-4
+
+
+def fd_step(x: float, relative_step: float = RELATIVE_STEP) -> float:
+    """h = relative_step |x|, or relative_step itself at x = 0."""
+    return relative_step * abs(float(x)) if x != 0 else relative_step
+
+
+def central_difference(fn: Callable[[float], float], x: float, step: float) -> float:
+    """(fn(x + step) - fn(x - step)) / (2 step)."""
+    return (fn(x + step) - fn(x - step)) / (2.0 * step)
+
+
+def relative_difference(ad: float, fd: float) -> float:
+    """|ad - fd| / |fd|."""
+    return abs(ad - fd) / max(abs(fd), sys.float_info.min)
+
+
+class GradientCheck(eqx.Module):
+    """The gradient (``result``) beside central differences: fd, rel_diff and steps by parameter name."""
+
+    result: GradientResult
+    fd: dict
+    rel_diff: dict
+    steps: dict
+    fd_wall_s: float
+
+    @property
+    def max_rel_diff(self) -> float:
+        return max(self.rel_diff.values()) if self.rel_diff else float("nan")
+
+
+def check_gradient(
+    objective,
+    scene,
+    wrt: str | Sequence[str],
+    *,
+    config=None,
+    grid=None,
+    model=None,
+    smoothing: Smoothing = Smoothing(),
+    contact_threshold=None,
+    relative_step: float = RELATIVE_STEP,
+    progress: Callable[[str], None] | None = None,
+) -> GradientCheck:
+    """``value_and_grad`` at ``scene`` and central differences of its value in each scalar
+    parameter of ``wrt``, all on the grid of the base point (``model``, built once if not
+    given). ``progress`` receives a line per shifted run. A failed base run gives empty FD."""
+    model = model or scene_model(scene, grid)
+    names, paths = _check_wrt(scene, wrt)
+    scene = _as_arrays(scene)
+    kwargs = dict(config=config, model=model, smoothing=smoothing, contact_threshold=contact_threshold)
+    result = value_and_grad(objective, scene, names, **kwargs)
+    fd, rel_diff, steps = {}, {}, {}
+    start = time.perf_counter()
+    if not result.ok:
+        return GradientCheck(result, fd, rel_diff, steps, 0.0)
+    count, total = 0, 2 * len(names)
+    for name, path in zip(names, paths):
+        x = float(_get(scene, path))
+        h = fd_step(x, relative_step)
+
+        def value(v, path=path, name=name):
+            nonlocal count
+            count += 1
+            t0 = time.perf_counter()
+            shifted = eqx.tree_at(lambda s: _get(s, path), scene, jnp.asarray(v, dtype=jnp.float64))
+            out = value_and_grad(objective, shifted, (name,), **kwargs)
+            if progress is not None:
+                progress(f"  fd {count}/{total}: {name} = {x:.6g} {'+' if v > x else '-'} {h:.3g}: {out.status}, "
+                         f"value {out.value:.10g} ({time.perf_counter() - t0:.2f} s)")
+            return out.value
+
+        steps[name] = h
+        fd[name] = central_difference(value, x, h)
+        rel_diff[name] = relative_difference(result.gradient[name], fd[name])
+    return GradientCheck(result, fd, rel_diff, steps, time.perf_counter() - start)

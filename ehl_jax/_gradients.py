@@ -1,0 +1,279 @@
+"""Value and gradient of design objectives with respect to any parameters of a scene.
+
+One differentiable core for any profile (docs/model.md section 12): the selected leaves of the
+scene PyTree (profile parameters and scene fields) are replaced by traced values, and the
+gradient flows through the scales, the profile on the grid (cell centres are off the axis, so
+d r^n / dn = r^n ln r is finite), the diffrax solve and the located event time (diffrax
+differentiates the event's root by the implicit function theorem). The grid and kernel are
+built from the primal values outside the traced graph.
+
+The AD mode is the solver configuration's adjoint alone: ``diffrax.ForwardMode`` gives
+forward mode (``jax.jacfwd``; the default when no configuration is given: for the three design
+parameters at n = 3, St = 1000 value and gradient cost about 3.2x the forward run, against 6.1x
+in reverse mode, benchmarks/gradient.py), any other adjoint reverse mode (``jax.grad``). A
+failed run gives NaN value and gradient with its status beside them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._checks import check_config, check_positive
+from ._discretise import GridConfig, discretise
+from ._dynamics import Discretisation, profile_forcing
+from ._observables import DEFAULT_CONTACT_THRESHOLD, Observables, observe
+from ._profiles import AbstractProfile, PowerLaw, as_profile
+from ._scales import Scene, scales
+from ._simulate import check_scene
+from ._smooth import Smoothing
+from ._solve import SolverConfig, solve, traced_config
+from ._status import Status
+
+__all__ = ["DimensionlessScene", "GradientResult", "OBJECTIVES", "SCENE_FIELDS", "DIMENSIONLESS_FIELDS",
+           "value_and_grad", "value_and_grad_dimensionless", "gradient_config", "objective_function", "parameter_path"]
+
+SCENE_FIELDS = ("n", "k", "approach_speed", "mass", "e_star", "viscosity")
+DIMENSIONLESS_FIELDS = ("n", "stokes")
+
+# Objective names and the observables they read: the design objectives are the smooth ones.
+OBJECTIVES: dict[str, str] = {
+    "bubble_volume": "bubble_volume_smooth",
+    "bubble_volume_exact": "bubble_volume",
+    "bubble_volume_physical": "bubble_volume_smooth_physical",
+    "contact_area": "contact_area",
+    "contact_area_physical": "contact_area_physical",
+    "dimple_depth": "dimple_depth",
+    "h_min": "h_min_smooth",
+    "t_end": "t_end",
+    "u_center": "u_center",
+}
+
+
+class DimensionlessScene(eqx.Module):
+    """The dimensionless problem: a profile in the solver's units (``PowerLaw``) at Stokes number St."""
+
+    profile: AbstractProfile
+    stokes: jax.Array
+
+
+class GradientResult(eqx.Module):
+    """value, gradient (a dict by parameter name: floats, or arrays for array parameters), and
+    the run's status and message."""
+
+    value: float
+    gradient: dict
+    status: str = eqx.field(static=True)
+    message: str = eqx.field(static=True)
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("rebound", "contact")
+
+
+def objective_function(objective) -> Callable[[Observables], jax.Array]:
+    """A callable Observables -> scalar: itself, or the observable an OBJECTIVES name reads."""
+    if callable(objective):
+        return objective
+    try:
+        field = OBJECTIVES[objective]
+    except (KeyError, TypeError):
+        raise ValueError(f"objective={objective!r}: allowed are {', '.join(OBJECTIVES)} or a callable") from None
+    return lambda observables: getattr(observables, field)
+
+
+def parameter_path(scene, name: str) -> tuple[str, ...]:
+    """Attribute path of a parameter: a dotted path ("profile.n"), a field of the scene, or a
+    field of its profile ("n", "k", "n1", ...)."""
+    path = tuple(name.split("."))
+    node = scene
+    try:
+        for part in path:
+            node = getattr(node, part)
+        if isinstance(node, (eqx.Module, type(None))) or part.startswith("_"):
+            raise AttributeError
+        if path[0] in _fields(scene) or len(path) > 1:
+            return path
+    except AttributeError:
+        pass
+    if len(path) == 1 and name in _fields(scene.profile):
+        return ("profile", name)
+    allowed = [f for f in _fields(scene) if f != "profile" and getattr(scene, f) is not None]
+    allowed += [f for f in _fields(scene.profile) if not _is_static(scene.profile, f)]
+    raise ValueError(f"wrt={name!r}: allowed are {', '.join(allowed)} (or a dotted path such as 'profile.n')")
+
+
+def _fields(module) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(module)) if isinstance(module, eqx.Module) else ()
+
+
+def _is_static(module, name: str) -> bool:
+    return any(f.name == name and f.metadata.get("static", False) for f in dataclasses.fields(module))
+
+
+def _get(tree, path):
+    for part in path:
+        tree = getattr(tree, part)
+    return tree
+
+
+def _check_wrt(scene, wrt) -> tuple[tuple[str, ...], tuple[tuple[str, ...], ...]]:
+    names = (wrt,) if isinstance(wrt, str) else tuple(wrt)
+    if not names:
+        raise ValueError("wrt=(): name at least one parameter")
+    if len(set(names)) != len(names):
+        raise ValueError(f"wrt={names!r}: a parameter is named twice")
+    return names, tuple(parameter_path(scene, name) for name in names)
+
+
+def gradient_config(config: SolverConfig | None) -> SolverConfig:
+    """The configuration of a gradient: forward mode (``ForwardMode``) unless one is given."""
+    config = SolverConfig(adjoint=dfx.ForwardMode()) if config is None else config
+    check_config(config)
+    if not isinstance(config.adjoint, dfx.AbstractAdjoint):
+        raise ValueError(f"adjoint={config.adjoint!r}: must be a diffrax adjoint, e.g. diffrax.ForwardMode()")
+    return traced_config(config)  # tolerances traced: no recompilation when they change
+
+
+def _forward(config: SolverConfig) -> bool:
+    return isinstance(config.adjoint, dfx.ForwardMode)
+
+
+def _differentiate(fn, params: dict, forward: bool):
+    """(value, grads, status) of fn(params) -> (scalar, status), in forward or reverse mode."""
+    if forward:
+        def with_value(p):
+            value, status = fn(p)
+            return value, (value, status)
+
+        grads, (value, status) = jax.jacfwd(with_value, has_aux=True)(params)
+    else:
+        (value, status), grads = jax.value_and_grad(fn, has_aux=True)(params)
+    return value, grads, status
+
+
+def _evaluate(objective, scene, model, config, smoothing, threshold):
+    """(objective(observables), status) of a Scene or a DimensionlessScene."""
+    if isinstance(scene, Scene):
+        sc = scales(scene)
+        stokes = sc.stokes
+        threshold = DEFAULT_CONTACT_THRESHOLD if threshold is None else threshold / sc.height
+    else:
+        sc, stokes = None, scene.stokes
+    forcing = profile_forcing(model, scene.profile, stokes, sc)
+    trajectory = solve(forcing, model, config)
+    return objective(observe(trajectory, forcing, model, sc, smoothing, threshold)), trajectory.status
+
+
+@eqx.filter_jit
+def _value_and_grad(objective, params, paths, scene, model, config, smoothing, threshold):
+    names = tuple(paths)  # paths: {name: attribute path}; jax reorders dicts, so match by name
+
+    def fn(p):
+        replaced = eqx.tree_at(lambda s: [_get(s, paths[name]) for name in names], scene, [p[name] for name in names])
+        return _evaluate(objective, replaced, model, config, smoothing, threshold)
+
+    return _differentiate(fn, params, _forward(config))
+
+
+def _package(value, grads, status) -> GradientResult:
+    status = Status(int(status))
+    nan = float("nan")
+
+    def number(v):
+        v = np.asarray(v, dtype=np.float64)
+        if not status.ok:
+            v = np.full_like(v, nan)
+        return float(v) if v.ndim == 0 else v
+
+    gradient = {k: number(v) for k, v in grads.items()}
+    return GradientResult(float(value) if status.ok else nan, gradient, status.name, status.message)
+
+
+def _as_arrays(tree):
+    return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=jnp.float64), tree)
+
+
+def _differentiable(objective, scene, wrt, model, config, smoothing, threshold) -> GradientResult:
+    names, paths = _check_wrt(scene, wrt)
+    scene = _as_arrays(scene)
+    params = {name: _get(scene, path) for name, path in zip(names, paths)}
+    value, grads, status = _value_and_grad(
+        objective_function(objective), params, dict(zip(names, paths)), scene, model, gradient_config(config),
+        smoothing, threshold
+    )
+    return _package(value, grads, status)
+
+
+def scene_model(scene, grid: GridConfig | None = None) -> Discretisation:
+    """The grid and kernel of a scene at its primal values (pass it as ``model`` to pin them)."""
+    if isinstance(scene, Scene):
+        check_scene(scene, warn=False)
+        sc = scales(_as_arrays(scene))
+        return discretise(grid or GridConfig(), scene.profile, float(sc.stokes), sc)
+    return discretise(grid or GridConfig(), scene.profile, float(scene.stokes))
+
+
+def value_and_grad(
+    objective,
+    scene,
+    wrt: str | Sequence[str] = ("n", "k", "approach_speed"),
+    *,
+    config: SolverConfig | None = None,
+    grid: GridConfig | None = None,
+    model: Discretisation | None = None,
+    smoothing: Smoothing = Smoothing(),
+    contact_threshold: float | None = None,
+) -> GradientResult:
+    """Objective of a scene and its gradient with respect to the parameters ``wrt``.
+
+    scene: a physical ``Scene`` (any profile) or a ``DimensionlessScene``. objective: a name of
+    OBJECTIVES (e.g. "bubble_volume_physical", "contact_area_physical") or a callable
+    Observables -> scalar. wrt: names of scene fields ("approach_speed", "mass", "e_star",
+    "viscosity") or of profile parameters ("n", "k" of a PowerLaw; "n1", "n2", "s", "radius"
+    of a TwoPower; "z" of a table), or dotted paths ("profile.n"). config: its ``adjoint``
+    sets the AD mode (default: ``ForwardMode``). contact_threshold: gap [m] (physical; default
+    1e-3 H) or [H] (dimensionless) below which the smooth contact area counts. model: a
+    prebuilt discretisation, to keep the grid fixed across calls (finite differences, sweeps).
+    The scene's numbers become float64 arrays, so new values reuse the compiled program.
+    """
+    if model is None:
+        model = scene_model(scene, grid)
+    elif isinstance(scene, Scene):
+        check_scene(scene, warn=False)
+    threshold = None if contact_threshold is None else jnp.asarray(contact_threshold, dtype=jnp.float64)
+    if threshold is None and not isinstance(scene, Scene):
+        threshold = jnp.asarray(DEFAULT_CONTACT_THRESHOLD)
+    return _differentiable(objective, scene, wrt, model, config, smoothing, threshold)
+
+
+def value_and_grad_dimensionless(
+    objective,
+    n,
+    stokes,
+    wrt: str | Sequence[str] = ("n", "stokes"),
+    *,
+    config: SolverConfig | None = None,
+    grid: GridConfig | None = None,
+    model: Discretisation | None = None,
+    smoothing: Smoothing = Smoothing(),
+    contact_threshold: float = DEFAULT_CONTACT_THRESHOLD,
+) -> GradientResult:
+    """Objective of the dimensionless problem (a PowerLaw or its n, St) and its gradient in n
+    and/or St (``value_and_grad`` of a ``DimensionlessScene``)."""
+    names = (wrt,) if isinstance(wrt, str) else tuple(wrt)
+    bad = [w for w in names if w not in DIMENSIONLESS_FIELDS]
+    if bad or not names:
+        raise ValueError(f"wrt={names!r}: allowed are {', '.join(DIMENSIONLESS_FIELDS)}")
+    profile = as_profile(n)
+    if not isinstance(profile, PowerLaw):
+        raise ValueError(f"n={type(profile).__name__}: a dimensionless run takes a PowerLaw or its exponent n")
+    scene = DimensionlessScene(profile, jnp.asarray(check_positive("stokes", stokes), dtype=jnp.float64))
+    return value_and_grad(objective, scene, names, config=config, grid=grid, model=model, smoothing=smoothing,
+                          contact_threshold=contact_threshold)

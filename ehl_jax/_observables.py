@@ -1,0 +1,133 @@
+"""Observables of a state on the grid: gap, pressure, force, energies, the trapped bubble.
+
+All dimensionless (docs/model.md sections 4 and 7) and written in jax.numpy, so that they can be
+differentiated through the solve.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+import equinox as eqx
+import jax
+
+from ._dynamics import Discretisation, Forcing, StateView, gap, pressure, split_state
+from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area, soft_min
+from ._types import Cells, Scalar
+
+__all__ = [
+    "Observables",
+    "observe",
+    "DEFAULT_CONTACT_THRESHOLD",
+    "force",
+    "elastic_energy",
+    "kinetic_energy",
+    "total_energy",
+    "rim_index",
+    "bubble_volume",
+    "dimple_depth",
+]
+
+
+def force(model: Discretisation, p: Cells) -> Scalar:
+    """Film force in the solver's units, F = dV/dt = 4 int p r dr."""
+    return 4.0 * jnp.sum(model.grid.weights * p)
+
+
+def elastic_energy(model: Discretisation, p: Cells, u: Cells) -> Scalar:
+    """Elastic energy 2 int p u r dr (units of m V0^2)."""
+    return 2.0 * jnp.sum(model.grid.weights * p * u)
+
+
+def kinetic_energy(state: StateView) -> Scalar:
+    return 0.5 * state.velocity**2
+
+
+def total_energy(state: StateView, model: Discretisation) -> Scalar:
+    """Kinetic + elastic + dissipated: 1/2 at the start, conserved by the exact dynamics."""
+    p = pressure(state, model)
+    return kinetic_energy(state) + elastic_energy(model, p, state.displacement) + state.dissipated
+
+
+def rim_index(h: Cells):
+    """Index of the cell holding the minimum gap (the contact rim, or 0 for a cone)."""
+    return jnp.argmin(h)
+
+
+def bubble_volume(model: Discretisation, h: Cells) -> Scalar:
+    """Omega = 2 pi int_0^r_rim (h - h_min) r dr with r_rim = argmin h (docs/model.md section 7)."""
+    rim = rim_index(h)
+    inside = jnp.arange(h.shape[0]) <= rim
+    excess = jnp.where(inside, h - jnp.min(h), 0.0)
+    return 2.0 * jnp.pi * jnp.sum(model.grid.weights * excess)
+
+
+def dimple_depth(h: Cells) -> Scalar:
+    """h(0) - h_min, with h(0) taken at the innermost cell centre."""
+    return h[0] - jnp.min(h)
+
+
+DEFAULT_CONTACT_THRESHOLD = 1e-3  # in H: a gap below a thousandth of the dry indentation
+
+
+class Observables(eqx.Module):
+    """The one record of a run's end-state observables (docs/model.md sections 7 and 12).
+
+    Dimensionless in the solver's units (H L^2, H, L, P, T) unless the name ends in
+    ``_physical`` (SI: m^3, m^2; NaN without a physical scene). Exact ones have the argmin and
+    the rim cut-off (their gradient jumps as the rim changes cells); ``_smooth`` ones replace
+    them by the soft minimum and a logistic rim weight, for design gradients. ``contact_area``
+    is the smooth area where the end gap is below the threshold (default 1e-3 H).
+    """
+
+    t_end: Scalar
+    bubble_volume: Scalar
+    bubble_volume_smooth: Scalar
+    dimple_depth: Scalar
+    h_min: Scalar
+    h_min_smooth: Scalar
+    r_rim: Scalar
+    h_center: Scalar
+    u_center: Scalar
+    p_max: Scalar
+    r_p_max: Scalar
+    contact_area: Scalar
+    bubble_volume_physical: Scalar
+    bubble_volume_smooth_physical: Scalar
+    contact_area_physical: Scalar
+
+
+def observe(trajectory, forcing: Forcing, model: Discretisation, scales=None, smoothing: Smoothing = Smoothing(),
+            contact_threshold=DEFAULT_CONTACT_THRESHOLD) -> Observables:
+    """Observables of a trajectory's end state (differentiable; ``scales`` for the physical ones,
+    ``contact_threshold`` in units of H)."""
+    state = split_state(trajectory.end_state)
+    h = gap(state, forcing)
+    p = pressure(state, model)
+    r = model.grid.centres
+    volume = bubble_volume(model, h)
+    smooth_volume = smooth_bubble_volume(model.grid, h, smoothing)
+    area = smooth_contact_area(model.grid, h, contact_threshold)
+    volume_unit = jnp.nan if scales is None else scales.volume
+    area_unit = jnp.nan if scales is None else scales.radius**2
+    return Observables(
+        t_end=trajectory.t_end,
+        bubble_volume=volume,
+        bubble_volume_smooth=smooth_volume,
+        dimple_depth=dimple_depth(h),
+        h_min=jnp.min(h),
+        h_min_smooth=soft_min(model.grid, h, smoothing)[0],
+        r_rim=r[jnp.argmin(h)],
+        h_center=h[0],
+        u_center=state.displacement[0],
+        p_max=jnp.max(p),
+        r_p_max=r[jnp.argmax(p)],
+        contact_area=area,
+        bubble_volume_physical=volume * volume_unit,
+        bubble_volume_smooth_physical=smooth_volume * volume_unit,
+        contact_area_physical=area * area_unit,
+    )
+
+
+def observables_to_floats(observables: Observables) -> Observables:
+    return jax.tree_util.tree_map(float, observables)

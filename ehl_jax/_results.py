@@ -1,0 +1,172 @@
+"""The result of a run: status, end profiles, time series and observables (an eqx.Module)."""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._dynamics import Discretisation, Forcing, gap, pressure, split_state
+from ._observables import Observables, elastic_energy, force, kinetic_energy, observe, total_energy
+from ._scales import Scales
+from ._solve import Trajectory, solver_message
+from ._status import Status
+
+__all__ = ["TimeSeries", "SimulationResult", "build_result", "SCALAR_FIELDS"]
+
+
+class TimeSeries(eqx.Module):
+    """Quantities at the save times up to the end (dimensionless; energies in m V0^2)."""
+
+    times: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    force: np.ndarray
+    u_center: np.ndarray
+    h_center: np.ndarray
+    h_min: np.ndarray
+    kinetic: np.ndarray
+    elastic: np.ndarray
+    dissipated: np.ndarray
+    pressure: np.ndarray  # (times, cells)
+    gap: np.ndarray  # (times, cells)
+
+
+class SimulationResult(eqx.Module):
+    """Everything a run reports. Dimensionless unless the name says physical.
+
+    status: 'rebound', 'contact', 'max_steps', 'failed', 'max_time', 'negative_gap',
+    'non_finite'; only the first two are successes. For 'contact' the run stopped when
+    h_min reached the floor: t_end is when, r_rim is where.
+    """
+
+    status: str = eqx.field(static=True)
+    message: str = eqx.field(static=True)
+    n: float
+    stokes: float
+    t_end: float
+    t_end_shifted: float
+    r: np.ndarray
+    h: np.ndarray
+    p: np.ndarray
+    u: np.ndarray
+    position: float
+    velocity: float
+    series: TimeSeries
+    bubble_volume: float
+    dimple_depth: float
+    r_rim: float
+    h_min: float
+    h_center: float
+    p_max: float
+    r_p_max: float
+    u_center: float
+    energy_error: float
+    steps_accepted: int
+    steps_rejected: int
+    scales: Scales | None = None
+    bubble_volume_physical: float | None = None
+    observables: Observables | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("rebound", "contact")
+
+
+# observables that a failed run does not have (NaN with the status's message)
+_FAILED_NAN = ("bubble_volume", "bubble_volume_smooth", "dimple_depth", "bubble_volume_physical",
+               "bubble_volume_smooth_physical")
+
+# the scalar fields of a result, in their order (result.json and the tables read them)
+SCALAR_FIELDS = tuple(
+    name for name, kind in SimulationResult.__annotations__.items() if kind in ("str", "float", "int")
+)
+
+
+def _series_values(y, forcing: Forcing, model: Discretisation) -> dict:
+    s = split_state(y)
+    h = gap(s, forcing)
+    p = pressure(s, model)
+    return dict(
+        position=s.position,
+        velocity=s.velocity,
+        force=force(model, p),
+        u_center=s.displacement[0],
+        h_center=h[0],
+        h_min=jnp.min(h),
+        kinetic=kinetic_energy(s),
+        elastic=elastic_energy(model, p, s.displacement),
+        dissipated=s.dissipated,
+        pressure=p,
+        gap=h,
+    )
+
+
+@eqx.filter_jit
+def _all_series_values(states, forcing: Forcing, model: Discretisation) -> dict:
+    return jax.vmap(lambda y: _series_values(y, forcing, model))(states)
+
+
+def _series(trajectory: Trajectory, forcing: Forcing, model: Discretisation) -> TimeSeries:
+    ts = np.asarray(trajectory.save_times)
+    states = np.asarray(trajectory.save_states)
+    keep = np.isfinite(ts) & (ts <= float(trajectory.t_end)) & np.all(np.isfinite(states), axis=1)
+    # every save slot is evaluated (unused ones on the end state), so the compiled program's
+    # shapes do not depend on how many times a run reached: no retrace from run to run
+    filled = np.where(keep[:, None], states, np.asarray(trajectory.end_state)[None, :])
+    values = _all_series_values(jnp.asarray(filled), forcing, model)
+    values = {k: np.asarray(v)[keep] for k, v in values.items()}
+    return TimeSeries(times=ts[keep], **values)
+
+
+def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation, n: float, initial_position: float, scales: Scales | None = None) -> SimulationResult:
+    """Assemble the user-facing result (numpy) from a raw trajectory."""
+    status = Status(int(trajectory.status))
+    obs = jax.tree_util.tree_map(float, observe(trajectory, forcing, model, scales))
+    state = split_state(trajectory.end_state)
+    series = _series(trajectory, forcing, model)
+    totals = [float(total_energy(state, model))]
+    totals += list(series.kinetic + series.elastic + series.dissipated)
+    energy_error = float(np.max(np.abs(np.asarray(totals) - 0.5)) / 0.5)
+    physical = None
+    if scales is not None:
+        physical = obs.bubble_volume * float(scales.volume)
+    message = status.message
+    if status is Status.failed:
+        message += f"; diffrax: {solver_message(trajectory.solver_result)}"
+    if status is Status.contact:
+        message += f" at t = {obs.t_end:.6g}, r = {obs.r_rim:.4g}"
+    ok = status.ok
+    nan = float("nan")
+    if not ok:
+        obs = eqx.tree_at(lambda o: [getattr(o, name) for name in _FAILED_NAN], obs, [nan] * len(_FAILED_NAN))
+    return SimulationResult(
+        status=status.name,
+        message=message,
+        n=float(n),
+        stokes=float(forcing.stokes),
+        t_end=obs.t_end,
+        t_end_shifted=obs.t_end - initial_position,
+        r=np.asarray(model.grid.centres),
+        h=np.asarray(gap(state, forcing)),
+        p=np.asarray(pressure(state, model)),
+        u=np.asarray(state.displacement),
+        position=float(state.position),
+        velocity=float(state.velocity),
+        series=series,
+        bubble_volume=obs.bubble_volume if ok else nan,
+        dimple_depth=obs.dimple_depth if ok else nan,
+        r_rim=obs.r_rim,
+        h_min=obs.h_min,
+        h_center=obs.h_center,
+        p_max=obs.p_max,
+        r_p_max=obs.r_p_max,
+        u_center=obs.u_center,
+        energy_error=energy_error,
+        steps_accepted=int(trajectory.steps_accepted),
+        steps_rejected=int(trajectory.steps_rejected),
+        scales=scales,
+        bubble_volume_physical=physical if ok else None,
+        observables=obs,
+    )

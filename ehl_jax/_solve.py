@@ -1,0 +1,193 @@
+"""The diffrax solve of the dimensionless EHL system, stopped at rebound onset.
+
+``solve`` is pure and jit-compiled: (n or a profile, St) + discretisation + configuration in,
+a ``Trajectory`` of arrays out. It integrates the ODE of ``dynamics.vector_field`` with an
+implicit, adaptive diffrax solver and two events located by a root finder on the dense output:
+
+    rebound: V crosses zero upwards (the stop of the paper's runs);
+    contact: min h crosses ``contact_floor`` downwards (the gap would close: cone tips).
+
+Failures are never returned as numbers that look fine: the status code says what happened.
+"""
+
+from __future__ import annotations
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+
+from ._status import Status
+from ._types import Scalar
+from ._profiles import PowerLaw
+from ._dynamics import Discretisation, Forcing, gap, profile_forcing, join_state, split_state, vector_field
+
+__all__ = ["solver_message", "SolverConfig", "Trajectory", "default_solver", "power_law_forcing", "solve",
+           "solve_compiled", "traced_config"]
+
+
+def solver_message(code) -> str:
+    """diffrax's own message for a result code of ``Trajectory.solver_result``."""
+    return dfx.RESULTS._index_to_message[int(code)]
+
+
+def relaxed_chord() -> optx.AbstractRootFinder:
+    """VeryChord on the controller's tolerances with kappa = 0.5 instead of Hairer's 1e-2."""
+    return dfx.with_stepsize_controller_tols(dfx.VeryChord)(kappa=0.5)
+
+
+def default_solver() -> dfx.AbstractImplicitSolver:
+    """Kvaerno5 (ESDIRK, order 5, L-stable) with a Newton-chord iteration on the controller's
+    tolerances; kappa is relaxed from Hairer's 1e-2 because the chord test otherwise rejects
+    steps whose error estimate is fine (measured: same answers to 1e-5, half the steps)."""
+    return dfx.Kvaerno5(root_finder=relaxed_chord())
+
+
+class SolverConfig(eqx.Module):
+    """Numerical choices of a run (none of them physical).
+
+    solver: a diffrax implicit solver object (Kvaerno5 default; Kvaerno3, ImplicitEuler...).
+    rtol, atol: PID controller tolerances on (u, D, V, W). dt0: first step. dtmin: below it the
+    step size has collapsed and the run fails. max_steps: static bound of the solve loop.
+    initial_position: D(0) (the gap on the axis at the start). t_max: the time limit.
+    contact_floor: the minimum gap that counts as contact. save_times: times (absolute, from
+    the start) of the time series; None gives 81 times on [0, D(0) + 4].
+    pcoeff, icoeff: PID coefficients (0.3, 0.4: fewer rejections than the I-controller).
+    """
+
+    solver: dfx.AbstractSolver = eqx.field(default_factory=default_solver)
+    rtol: float = 1e-5
+    atol: float = 1e-5
+    dt0: float = 1e-4
+    dtmin: float = 1e-12
+    max_steps: int = eqx.field(static=True, default=4096)
+    initial_position: float = 1.0
+    t_max: float = 30.0
+    contact_floor: float = 1e-5
+    save_times: tuple[float, ...] | None = eqx.field(static=True, default=None)
+    pcoeff: float = 0.3
+    icoeff: float = 0.4
+    adjoint: dfx.AbstractAdjoint = eqx.field(default_factory=dfx.RecursiveCheckpointAdjoint)
+
+    def times(self):
+        if self.save_times is not None:
+            return jnp.asarray(self.save_times, dtype=jnp.float64)
+        return jnp.linspace(0.0, self.initial_position + 4.0, 81)
+
+
+class Trajectory(eqx.Module):
+    """Raw output of ``solve``: save times and states (inf past the end), the end state."""
+
+    save_times: jax.Array
+    save_states: jax.Array
+    t_end: Scalar
+    end_state: jax.Array
+    status: jax.Array
+    steps_accepted: jax.Array
+    steps_rejected: jax.Array
+    solver_result: jax.Array
+
+
+def power_law_forcing(model: Discretisation, n, stokes) -> Forcing:
+    """Forcing of the profile f = r^n / 2 (dimensionless) at Stokes number St."""
+    return profile_forcing(model, PowerLaw(n), stokes)
+
+
+def _rebound(t, y, args, **kwargs):
+    return y[-2]
+
+
+def _contact(t, y, args, **kwargs):
+    forcing, model, floor = args
+    return jnp.min(gap(split_state(y), forcing)) - floor
+
+
+def _field(t, y, args):
+    forcing, model, _ = args
+    return vector_field(t, y, (forcing, model))
+
+
+def _status(result, event_mask) -> jax.Array:
+    _, contact_hit = event_mask
+    return jnp.where(
+        result == dfx.RESULTS.event_occurred,
+        jnp.where(contact_hit, Status.contact, Status.rebound),
+        jnp.where(
+            result == dfx.RESULTS.successful,
+            Status.max_time,
+            jnp.where(result == dfx.RESULTS.max_steps_reached, Status.max_steps, Status.failed),
+        ),
+    )
+
+
+_TRACED_FIELDS = ("rtol", "atol", "dt0", "dtmin", "t_max", "initial_position", "contact_floor", "pcoeff", "icoeff")
+
+
+def traced_config(config: SolverConfig) -> SolverConfig:
+    """The config with its float fields as float64 arrays: under filter_jit they are then
+    traced, not static, so a new tolerance reuses the compiled solve instead of recompiling."""
+    values = tuple(jnp.asarray(getattr(config, name), dtype=jnp.float64) for name in _TRACED_FIELDS)
+    return eqx.tree_at(lambda c: tuple(getattr(c, name) for name in _TRACED_FIELDS), config, values)
+
+
+def solve(forcing: Forcing, model: Discretisation, config: SolverConfig) -> Trajectory:
+    """Integrate the EHL system from p = 0, D = D(0), V = -1 to rebound onset (jit-compiled;
+    the solver object, max_steps and save_times are static, every other setting is traced)."""
+    return solve_compiled(forcing, model, traced_config(config))
+
+
+@eqx.filter_jit
+def solve_compiled(forcing: Forcing, model: Discretisation, config: SolverConfig) -> Trajectory:
+    """``solve`` itself; pass ``traced_config(config)`` to keep tolerances out of the cache key."""
+    n_cells = model.grid.size
+    y0 = join_state(jnp.zeros(n_cells), config.initial_position, -1.0, 0.0)
+    ts = config.times()
+    event = dfx.Event(
+        cond_fn=(_rebound, _contact),
+        root_finder=optx.Newton(rtol=1e-12, atol=1e-12),
+        direction=(True, False),
+    )
+    controller = dfx.PIDController(
+        rtol=config.rtol,
+        atol=config.atol,
+        pcoeff=config.pcoeff,
+        icoeff=config.icoeff,
+        dtmin=config.dtmin,
+        force_dtmin=False,
+    )
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(_field),
+        config.solver,
+        t0=0.0,
+        t1=config.t_max,
+        dt0=config.dt0,
+        y0=y0,
+        args=(forcing, model, config.contact_floor),
+        saveat=dfx.SaveAt(subs=(dfx.SubSaveAt(ts=ts), dfx.SubSaveAt(t1=True))),
+        stepsize_controller=controller,
+        event=event,
+        max_steps=config.max_steps,
+        adjoint=config.adjoint,
+        throw=False,
+    )
+    save_states, end_states = sol.ys
+    end_state = end_states[-1]
+    t_end = sol.ts[1][-1]
+    code = _status(sol.result, sol.event_mask)
+    saved = jnp.isfinite(ts) & (ts <= t_end)
+    saved_gaps = jax.vmap(lambda y: gap(split_state(y), forcing))(jnp.where(saved[:, None], save_states, 1.0))
+    lowest = jnp.minimum(jnp.min(gap(split_state(end_state), forcing)), jnp.min(saved_gaps))
+    finite = jnp.all(jnp.isfinite(end_state)) & jnp.isfinite(t_end)
+    code = jnp.where(finite, code, Status.non_finite)
+    code = jnp.where(finite & (lowest <= 0), Status.negative_gap, code)
+    return Trajectory(
+        save_times=ts,
+        save_states=save_states,
+        t_end=t_end,
+        end_state=end_state,
+        status=code,
+        steps_accepted=sol.stats["num_accepted_steps"],
+        steps_rejected=sol.stats["num_rejected_steps"],
+        solver_result=sol.result._value,
+    )

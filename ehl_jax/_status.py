@@ -1,0 +1,46 @@
+"""How a run ended: one integer code per outcome, with its message (docs/model.md section 4).
+
+The code is an ``enum.IntEnum`` so that it can be produced inside compiled code with
+``jnp.where`` and read back with ``Status(int(code))``. Only ``rebound`` and ``contact`` are
+successes; every other status comes with NaN observables and its message, never a number that
+looks fine.
+"""
+
+from __future__ import annotations
+
+import enum
+
+__all__ = ["Status", "STATUS_MESSAGES", "SUCCESSES"]
+
+
+class Status(enum.IntEnum):
+    """Outcome of a run. ``Status(code).message`` says what happened; ``.ok`` if it succeeded."""
+
+    rebound = 0
+    contact = 1
+    max_steps = 2
+    failed = 3
+    max_time = 4
+    negative_gap = 5
+    non_finite = 6
+
+    @property
+    def message(self) -> str:
+        return STATUS_MESSAGES[self]
+
+    @property
+    def ok(self) -> bool:
+        return self in SUCCESSES
+
+
+STATUS_MESSAGES = {
+    Status.rebound: "rebound onset: V reached 0",
+    Status.contact: "contact: the minimum gap reached the contact floor before rebound",
+    Status.max_steps: "max_steps reached before rebound; raise SolverConfig.max_steps",
+    Status.failed: "the solver failed (step-size collapse below dtmin or an internal error)",
+    Status.max_time: "t_max reached before rebound; raise SolverConfig.t_max",
+    Status.negative_gap: "a negative gap appeared in the solution",
+    Status.non_finite: "a non-finite value appeared in the solution",
+}
+
+SUCCESSES = frozenset({Status.rebound, Status.contact})

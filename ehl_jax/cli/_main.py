@@ -1,0 +1,583 @@
+"""Command line interface: ``ehl-jax COMMAND ...`` (``python -m ehl_jax.cli COMMAND ...``).
+
+Commands:
+
+    simulate   one run, dimensionless (--n, --stokes) or physical (--n, --k, --V, --mass,
+               --e-star, --eta; SI units), to rebound onset; writes result.json, result.npz
+               and summary.png to --out.
+    gradient   an objective of the end state (default: the bubble volume) and its gradient
+               with respect to n and St (dimensionless) or n, k and V0 (physical), optionally
+               checked against central finite differences (--check-fd); writes gradient.json.
+    reproduce  the paper's figures 2 and 3, its table (as printed and in full), converged
+               values with error bars, its first-order scheme beside them and an n-sweep;
+               writes report.md, report.json and PNGs (--quick: a CI-sized preset).
+    sweep      every (n, St) of two lists, batched with jax.vmap; writes sweep.json and
+               sweep.png.
+
+``main(argv)`` returns the exit code: 0 when the run ends in rebound or contact, 1 when the
+solver reports a failure (the outputs are still written), 2 on bad input (printed as
+``error: <message>`` on stderr).
+"""
+
+# BLAS is pinned to one thread by importing ehl_jax (see ehl_jax/__init__.py).
+import argparse
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import equinox as eqx
+
+import ehl_jax
+from ehl_jax._checks import PHI_LIMIT, check_exponent, check_positive
+from ehl_jax._gradients import DIMENSIONLESS_FIELDS, OBJECTIVES, SCENE_FIELDS
+from ehl_jax._simulate import SOLVER_NAMES
+
+__all__ = ["main", "build_parser"]
+
+DEFAULT_STOKES = 1000.0
+DEFAULT_OUT = "runs/simulate"
+# (flag, attribute of the parsed namespace, Scene field)
+PHYSICAL_FLAGS = (
+    ("--k", "k", "k"),
+    ("--V", "V", "approach_speed"),
+    ("--mass", "mass", "mass"),
+    ("--e-star", "e_star", "e_star"),
+    ("--eta", "eta", "viscosity"),
+)
+OPTIONAL_PHYSICAL_FLAGS = (("--density", "density", "density"), ("--poisson", "poisson", "poisson"))
+_NEEDED = " ".join(flag for flag, _, _ in PHYSICAL_FLAGS)
+
+DEFAULT_GRADIENT_OUT = "runs/gradient"
+DEFAULT_OBJECTIVE = "bubble_volume"
+DEFAULT_OBJECTIVE_PHYSICAL = "bubble_volume_physical"
+WRT_DIMENSIONLESS = ("n", "stokes")
+WRT_PHYSICAL = ("n", "k", "approach_speed")
+# central differences (f(x + h) - f(x - h)) / 2h with h = 1e-4 |x| (ehl_jax.check_gradient)
+FD_TIGHT_TOL = 1e-7  # looser solver tolerances: a note that the differences carry solver noise
+
+
+class _UsageError(Exception):
+    def __init__(self, parser: argparse.ArgumentParser, message: str):
+        super().__init__(message)
+        self.parser = parser
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors reach main() (which returns 2) instead of exiting."""
+
+    def error(self, message):
+        raise _UsageError(self, message)
+
+
+def _add_point(p) -> None:
+    """--n, --stokes and the physical flags, shared by simulate and gradient."""
+    p.add_argument(
+        "--n", type=float, default=None, help="profile exponent of f = r^n/(2k), in [1, 16] (default 2)"
+    )
+    p.add_argument("--stokes", type=float, help=f"Stokes number St (default {DEFAULT_STOKES:g})")
+    phys = p.add_argument_group("physical scene (SI units; instead of --stokes)")
+    phys.add_argument("--k", type=float, help="profile constant k of f = r^n/(2k) [m^(n-1)]; n = 2: radius R")
+    phys.add_argument("--profile", metavar="FILE.csv",
+                      help="a tabulated tip instead of --n/--k: two columns r and z in metres from the apex "
+                           "(0, 0), rising; an optional header line")
+    phys.add_argument("--V", type=float, help="approach speed V0 [m/s]")
+    phys.add_argument("--mass", type=float, help="mass m [kg]")
+    phys.add_argument("--e-star", type=float, help="contact modulus E* = E/(1 - nu^2) [Pa]")
+    phys.add_argument("--eta", type=float, help="film viscosity [Pa s]")
+    phys.add_argument("--density", type=float, help="solid density [kg/m^3], for the quasi-static check phi")
+    phys.add_argument("--poisson", type=float, help="Poisson ratio of the solid, for phi (default 0.5)")
+
+
+def _add_numerics(p):
+    """--grid, --uniform, --solver, --rtol, --atol; returns the group for more options."""
+    num = p.add_argument_group("numerics")
+    num.add_argument("--grid", type=int, default=200, metavar="N", help="number of cells (default 200)")
+    num.add_argument("--uniform", action="store_true", help="uniform grid (default: clustered at the rim)")
+    num.add_argument(
+        "--solver", default="kvaerno5", choices=tuple(SOLVER_NAMES), help="diffrax solver (default kvaerno5)"
+    )
+    num.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-5)")
+    num.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-5)")
+    return num
+
+
+def _add_simulate(sub) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="one run to rebound onset",
+        description=(
+            "Run one impact to rebound onset and write DIR/result.json, DIR/result.npz and "
+            "DIR/summary.png. Give either --stokes (dimensionless run) or all of --k --V --mass "
+            "--e-star --eta (a physical scene in SI units); default --stokes 1000."
+        ),
+    )
+    _add_point(p)
+    _add_numerics(p)
+    p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output folder (default {DEFAULT_OUT})")
+    p.set_defaults(func=_cmd_simulate)
+
+
+def _add_gradient(sub) -> None:
+    p = sub.add_parser(
+        "gradient",
+        help="an objective of the end state and its gradient",
+        description=(
+            "Run one impact to rebound onset, differentiating an objective of the end state, and "
+            "write DIR/gradient.json. Dimensionless (--n, --stokes; default --stokes 1000): the "
+            "gradient with respect to n and St. Physical (--n --k --V --mass --e-star --eta, SI "
+            "units): with respect to n, k and V0. --check-fd compares each component with a "
+            "central finite difference (two more runs per parameter)."
+        ),
+    )
+    _add_point(p)
+    grad = p.add_argument_group("gradient")
+    grad.add_argument(
+        "--objective",
+        choices=tuple(OBJECTIVES),
+        metavar="NAME",
+        help=(
+            f"objective, one of {', '.join(OBJECTIVES)} (default {DEFAULT_OBJECTIVE}; physical "
+            f"scene: {DEFAULT_OBJECTIVE_PHYSICAL})"
+        ),
+    )
+    grad.add_argument(
+        "--wrt",
+        metavar="NAMES",
+        help=(
+            f"comma-separated parameters (default {','.join(WRT_DIMENSIONLESS)}; physical scene "
+            f"{','.join(WRT_PHYSICAL)}, there any of {','.join(SCENE_FIELDS)})"
+        ),
+    )
+    grad.add_argument(
+        "--mode", default="forward", choices=("forward", "reverse"), help="AD mode (default forward: cheaper for a few parameters)"
+    )
+    grad.add_argument(
+        "--check-fd",
+        action="store_true",
+        help=(
+            "also central finite differences, step h = 1e-4 |x| (ehl_jax.check_gradient)"
+        ),
+    )
+    _add_numerics(p)
+    p.add_argument(
+        "--out",
+        default=DEFAULT_GRADIENT_OUT,
+        metavar="DIR",
+        help=f"output folder (default {DEFAULT_GRADIENT_OUT})",
+    )
+    p.set_defaults(func=_cmd_gradient)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="ehl-jax", description="Soft elastohydrodynamic impact simulator (JAX/diffrax).")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {ehl_jax.__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    _add_simulate(sub)
+    _add_gradient(sub)
+    _add_reproduce(sub)
+    _add_sweep(sub)
+    return parser
+
+
+def _add_reproduce(sub) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="regenerate the paper's figures and table, with converged error bars and its scheme beside them",
+        description="Figure 2 (n = 1, 2, 3, 6 at St = 1000), figure 3, the relative-volume table (as printed and in "
+        "full), time series, a refinement study with error bars, the paper's first-order scheme at its own settings "
+        "and an n-sweep at St = 100, 1000, 10000; writes report.md, report.json and PNGs. The full study takes tens "
+        "of minutes (the paper's scheme on 2000 nodes dominates); --quick runs a coarse preset in about a minute.",
+    )
+    p.add_argument("--quick", action="store_true", help="coarse preset (CI): 64 cells, short baseline, 4-point sweep")
+    p.add_argument("--out", default="reproduce", metavar="DIR", help="output folder (default reproduce)")
+    p.set_defaults(func=_cmd_reproduce)
+
+
+def _cmd_reproduce(args) -> int:
+    from ehl_jax.studies.report import write_report
+    from ehl_jax.studies.reproduce import full_settings, quick_settings, run_study
+
+    study = run_study(quick_settings() if args.quick else full_settings(), log=lambda line: print(line, flush=True))
+    paths = write_report(study, args.out)
+    unsupported = [c["statement"] for c in study["data"]["claims"] if not c["supported"]]
+    print(f"wrote {', '.join(str(p) for p in paths)}")
+    print(f"claims: {len(study['data']['claims']) - len(unsupported)} supported, {len(unsupported)} not"
+          + "".join(f"\n  not supported: {c}" for c in unsupported))
+    print(f"wall {study['data']['wall_s']:.1f} s")
+    return 0
+
+
+def _exponent(args) -> float:
+    return check_exponent(2.0 if args.n is None else args.n)
+
+
+def _scene(args):
+    """The Scene of the physical flags, or None for a dimensionless run; ValueError on a mix."""
+    profile = getattr(args, "profile", None)
+    if profile is not None:
+        return _tabulated_scene(args)
+    given = [flag for flag, attr, _ in PHYSICAL_FLAGS if getattr(args, attr) is not None]
+    optional = [flag for flag, attr, _ in OPTIONAL_PHYSICAL_FLAGS if getattr(args, attr) is not None]
+    if args.stokes is not None and (given or optional):
+        raise ValueError(
+            f"--stokes and {', '.join(given + optional)}: give either --stokes (dimensionless run) "
+            "or the physical flags --k --V --mass --e-star --eta, not both"
+        )
+    if not given:
+        if optional:
+            raise ValueError(f"{', '.join(optional)}: only with a physical scene ({_NEEDED})")
+        return None
+    missing = [flag for flag, attr, _ in PHYSICAL_FLAGS if getattr(args, attr) is None]
+    if missing:
+        raise ValueError(f"{', '.join(missing)}: missing; a physical scene needs all of {_NEEDED}")
+    fields = {
+        field: check_positive(flag.lstrip("-"), getattr(args, attr)) for flag, attr, field in PHYSICAL_FLAGS
+    }
+    return ehl_jax.Scene(n=_exponent(args), **fields, **_solid(args))
+
+
+def _solid(args) -> dict:
+    fields = {}
+    if args.density is not None:
+        fields["density"] = check_positive("density", args.density)
+    if args.poisson is not None:
+        if not (math.isfinite(args.poisson) and -1.0 < args.poisson <= 0.5):
+            raise ValueError(f"poisson={args.poisson!r}: must lie in (-1, 0.5]")
+        fields["poisson"] = args.poisson
+    return fields
+
+
+def _tabulated_scene(args):
+    """A Scene with the tabulated profile of --profile and the material flags (no --n, --k, --stokes)."""
+    from ehl_jax.io import read_profile_csv
+
+    clash = [flag for flag, value in (("--n", args.n), ("--k", args.k), ("--stokes", args.stokes)) if value is not None]
+    if clash:
+        raise ValueError(f"--profile and {', '.join(clash)}: the table is the tip; give the material flags only")
+    needed = [item for item in PHYSICAL_FLAGS if item[0] != "--k"]
+    missing = [flag for flag, attr, _ in needed if getattr(args, attr) is None]
+    if missing:
+        raise ValueError(f"{', '.join(missing)}: missing; a tabulated scene needs all of --V --mass --e-star --eta")
+    fields = {field: check_positive(flag.lstrip("-"), getattr(args, attr)) for flag, attr, field in needed}
+    return ehl_jax.Scene(read_profile_csv(args.profile), **fields, **_solid(args))
+
+
+def _configs(args):
+    if args.grid < 16:
+        raise ValueError(f"--grid {args.grid}: need at least 16 cells")
+    grid = ehl_jax.GridConfig(n_cells=args.grid, clustered=not args.uniform)
+    tolerances = {name: getattr(args, name) for name in ("rtol", "atol") if getattr(args, name) is not None}
+    config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(args.solver), **tolerances)
+    return grid, config
+
+
+def _fmt(value, digits: int = 6) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan"
+    return f"{value:.{digits}g}"
+
+
+def _summary(result, wall_s: float, phi: float | None) -> str:
+    from ehl_jax.io import SCALAR_FIELDS
+
+    rows = [(name, result.status if name == "status" else result.message if name == "message"
+             else _fmt(getattr(result, name), 3 if name == "energy_error" else 6))
+            for name in SCALAR_FIELDS if not name.startswith("steps_")]
+    rows += [
+        ("steps", f"{result.steps_accepted} accepted, {result.steps_rejected} rejected"),
+        ("wall time", f"{wall_s:.2f} s"),
+    ]
+    if result.scales is not None:
+        sc = result.scales
+        rows += [
+            ("H [m]", _fmt(float(sc.height), 4)),
+            ("L [m]", _fmt(float(sc.radius), 4)),
+            ("P [Pa]", _fmt(float(sc.pressure), 4)),
+            ("T [s]", _fmt(float(sc.time), 4)),
+            ("bubble [m^3]", _fmt(result.bubble_volume_physical, 4)),
+        ]
+        if phi is not None:
+            rows.append(("phi", _fmt(phi, 3)))
+    width = max(len(name) for name, _ in rows)
+    return "\n".join(f"  {name:<{width}}  {value}" for name, value in rows)
+
+
+def _cmd_simulate(args) -> int:
+    from ehl_jax.io import config_to_dict, plot_summary, versions, write_result
+
+    scene = _scene(args)
+    grid, config = _configs(args)
+    if scene is None:
+        n = _exponent(args)
+        stokes = check_positive("stokes", DEFAULT_STOKES if args.stokes is None else args.stokes)
+        phi = None
+    else:
+        n = float(scene.n)
+        stokes = float(ehl_jax.scales(scene).stokes)
+        phi = float(ehl_jax.quasi_static_phi(scene)) if scene.density is not None else None
+    print(
+        f"compiling and running n={n:g}, St={stokes:.6g}, N={grid.n_cells} (first run compiles, ~5-10 s)",
+        flush=True,
+    )
+    start = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ehl_jax.QuasiStaticWarning)
+        if scene is None:
+            result = ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid)
+        else:
+            result = ehl_jax.simulate(scene, config=config, grid=grid)
+    wall_s = time.perf_counter() - start
+    sys.stdout.flush()
+    for warning in caught:
+        print(f"warning: {warning.message}", file=sys.stderr)
+    print(f"done in {wall_s:.2f} s")
+    print(_summary(result, wall_s, phi))
+
+    out = Path(args.out)
+    extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions())
+    if phi is not None:
+        extra["phi"] = phi
+    json_path, npz_path = write_result(result, out, **extra)
+    png_path = plot_summary(result, out / "summary.png")
+    print(f"wrote {json_path}, {npz_path.name}, {png_path.name}")
+    return 0 if result.ok else 1
+
+
+def _wrt(args, physical: bool) -> tuple[str, ...]:
+    allowed = SCENE_FIELDS if physical else DIMENSIONLESS_FIELDS
+    if args.wrt is None:
+        return WRT_PHYSICAL if physical else WRT_DIMENSIONLESS
+    wrt = tuple(name.strip() for name in args.wrt.split(","))
+    bad = [name for name in wrt if name not in allowed]
+    if bad or not wrt:
+        kind = "a physical scene" if physical else "a dimensionless run (--stokes)"
+        raise ValueError(f"--wrt {args.wrt}: for {kind} allowed are {', '.join(allowed)}")
+    if len(set(wrt)) != len(wrt):
+        raise ValueError(f"--wrt {args.wrt}: a parameter is named twice")
+    return wrt
+
+
+def _objective(args, physical: bool) -> str:
+    if args.objective is None:
+        return DEFAULT_OBJECTIVE_PHYSICAL if physical else DEFAULT_OBJECTIVE
+    if not physical and args.objective.endswith("_physical"):
+        raise ValueError(
+            f"--objective {args.objective}: needs a physical scene ({_NEEDED}); a dimensionless run "
+            f"has no SI units (use {args.objective.removesuffix('_physical')})"
+        )
+    return args.objective
+
+
+def _cmd_gradient(args) -> int:
+    import diffrax
+
+    from ehl_jax.io import config_to_dict, versions, write_gradient
+
+    scene = _scene(args)
+    physical = scene is not None
+    wrt = _wrt(args, physical)
+    objective = _objective(args, physical)
+    grid, config = _configs(args)
+    adjoint = diffrax.ForwardMode() if args.mode == "forward" else diffrax.RecursiveCheckpointAdjoint()
+    config = eqx.tree_at(lambda c: c.adjoint, config, adjoint)
+    phi = None
+    if physical:
+        n = float(scene.n)
+        stokes = float(ehl_jax.scales(scene).stokes)
+        if scene.density is not None:
+            phi = float(ehl_jax.quasi_static_phi(scene))
+        point = {name: float(getattr(scene, name)) for name in SCENE_FIELDS}
+    else:
+        n = _exponent(args)
+        stokes = check_positive("stokes", DEFAULT_STOKES if args.stokes is None else args.stokes)
+        scene = ehl_jax.DimensionlessScene(ehl_jax.PowerLaw(n), stokes)
+        point = {"n": n, "stokes": stokes}
+    # one grid for the run and the shifted runs of --check-fd, its clustering recorded as used
+    if grid.clustered:
+        from ehl_jax._discretise import default_rim_width, dry_rim_radius
+
+        grid = eqx.tree_at(lambda g: (g.rim_radius, g.rim_width), grid,
+                           (dry_rim_radius(float(scene.profile.reference_exponent)) if grid.rim_radius is None else grid.rim_radius,
+                            default_rim_width(stokes) if grid.rim_width is None else grid.rim_width),
+                           is_leaf=lambda x: x is None)
+    model = ehl_jax.discretise(grid, scene.profile, stokes, ehl_jax.scales(scene) if physical else None)
+    print(
+        f"compiling and running {objective} and its gradient wrt {', '.join(wrt)} at n={n:g}, "
+        f"St={stokes:.6g}, N={grid.n_cells}, {args.mode} mode (first run compiles, ~10-30 s)",
+        flush=True,
+    )
+    if phi is not None and phi > PHI_LIMIT:
+        print(
+            f"warning: phi={phi:.3g} > {PHI_LIMIT}: elastic waves are not fast against the impact; "
+            "the quasi-static model does not hold for this scene",
+            file=sys.stderr,
+        )
+    start = time.perf_counter()
+    result = ehl_jax.value_and_grad(objective, scene, wrt, config=config, model=model)
+    wall_s = time.perf_counter() - start
+    print(f"done in {wall_s:.2f} s")
+
+    fd, rel_diff, steps = {}, {}, {}
+    fd_wall_s = None
+    if args.check_fd and result.ok:
+        if max(float(config.rtol), float(config.atol)) > FD_TIGHT_TOL:
+            print(
+                f"note: at rtol={float(config.rtol):g}, atol={float(config.atol):g} the adaptive steps put "
+                "noise of about rtol |f| / h into the differences (up to percents); for a tight check use "
+                "--rtol 1e-8 --atol 1e-8"
+            )
+        check = ehl_jax.check_gradient(objective, scene, wrt, config=config, model=model,
+                                       progress=lambda line: print(line, flush=True))
+        fd, rel_diff, steps, fd_wall_s = check.fd, check.rel_diff, check.steps, check.fd_wall_s
+    elif args.check_fd:
+        print("finite differences skipped: the run failed")
+
+    rows = [("status", result.status), ("message", result.message), ("objective", objective)]
+    rows.append(("value", _fmt(result.value, 10)))
+    width = max([len(name) for name, _ in rows] + [len(f"d/d{name}") for name in wrt])
+    lines = [f"  {name:<{width}}  {value}" for name, value in rows]
+    for name in wrt:
+        line = f"  {'d/d' + name:<{width}}  {_fmt(result.gradient[name], 10):>17}"
+        if name in fd:
+            line += f"   fd {_fmt(fd[name], 10):>17}   rel diff {_fmt(rel_diff[name], 3)}"
+        lines.append(line)
+    if fd_wall_s is not None:
+        lines.append(f"  {'fd wall time':<{width}}  {fd_wall_s:.2f} s ({2 * len(wrt)} runs)")
+    print("\n".join(lines))
+
+    data = dict(
+        objective=objective,
+        value=result.value,
+        gradient={name: result.gradient[name] for name in wrt},
+        status=result.status,
+        message=result.message,
+        ok=result.ok,
+        mode=args.mode,
+        wrt=list(wrt),
+        point=point,
+    )
+    if physical:
+        data["stokes"] = stokes
+    if args.check_fd:
+        data.update(fd=fd, rel_diff=rel_diff, fd_step=steps, fd_wall_s=fd_wall_s)
+    data.update(wall_s=wall_s, config=config_to_dict(grid, config, scene if physical else None), versions=versions())
+    if phi is not None:
+        data["phi"] = phi
+    json_path = write_gradient(Path(args.out), data)
+    print(f"wrote {json_path}")
+    return 0 if result.ok else 1
+
+
+def _add_sweep(sub) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="every (n, St) pair of two lists, solved in vmapped batches",
+        description="Run every pair of --n x --stokes (dimensionless) to rebound onset, batches of scenes "
+        "solved together with jax.vmap (split over the local devices when there are several), and write "
+        "DIR/sweep.json (one row per scene, settings, versions) and DIR/sweep.png (bubble volume and dimple "
+        "depth against n, one line per St).",
+    )
+    p.add_argument(
+        "--n", default="1.5,2,3,6", metavar="LIST", help="comma-separated exponents in [1, 16] (default 1.5,2,3,6)"
+    )
+    p.add_argument(
+        "--stokes", default="100,1000", metavar="LIST", help="comma-separated Stokes numbers > 0 (default 100,1000)"
+    )
+    num = _add_numerics(p)
+    num.add_argument("--cells", dest="grid", type=int, default=argparse.SUPPRESS, metavar="N", help="as --grid")
+    num.add_argument("--max-steps", type=int, metavar="M", help="solver step limit per scene (default 4096)")
+    num.add_argument("--batch-size", type=int, metavar="B", help="scenes per vmapped solve (default all)")
+    p.add_argument("--out", default="runs/sweep", metavar="DIR", help="output folder (default runs/sweep)")
+    p.set_defaults(func=_cmd_sweep)
+
+
+def _float_list(flag: str, text: str) -> list[float]:
+    """Comma-separated numbers; ValueError naming ``flag`` otherwise."""
+    items = [item.strip() for item in text.split(",")]
+    if not all(items):
+        raise ValueError(f"{flag} {text!r}: need comma-separated numbers, e.g. {flag} 2,3")
+    try:
+        return [float(item) for item in items]
+    except ValueError:
+        raise ValueError(f"{flag} {text!r}: not all numbers") from None
+
+
+def _sweep_inputs(args):
+    """(exponents, Stokes numbers, grid, config) of ``ehl-jax sweep``; ValueError on bad input."""
+    import dataclasses
+
+    from ehl_jax._sweep import check_exponents, check_stokes_numbers
+
+    exponents = check_exponents(_float_list("--n", args.n), "--n")
+    stokes = check_stokes_numbers(_float_list("--stokes", args.stokes), "--stokes")
+    for flag, value in (("--batch-size", args.batch_size), ("--max-steps", args.max_steps)):
+        if value is not None and value < 1:
+            raise ValueError(f"{flag} {value}: must be >= 1")
+    grid, config = _configs(args)
+    if args.max_steps is not None:
+        config = dataclasses.replace(config, max_steps=args.max_steps)
+    return exponents, stokes, grid, config
+
+
+def _sweep_table(result) -> str:
+    head = f"  {'n':>6} {'St':>8} {'status':<12} {'t_end':>9} {'bubble':>11} {'dimple':>11} {'h_min':>10} steps"
+    rows = [
+        f"  {r['n']:>6g} {r['St']:>8g} {r['status']:<12} {_fmt(r['t_end']):>9} {_fmt(r['bubble_volume']):>11} "
+        f"{_fmt(r['dimple_depth']):>11} {_fmt(r['h_min'], 4):>10} {r['steps']}/{r['steps_rejected']}"
+        for r in result.table()
+    ]
+    failed = [f"failed: n={r.n:g}, St={r.stokes:g}: {r.status} ({r.message})" for r in result.failed]
+    return "\n".join([head, *rows, *failed])
+
+
+def _cmd_sweep(args) -> int:
+    import jax
+
+    from ehl_jax.io import config_to_dict, versions
+    from ehl_jax._sweep import batch_plan, sweep
+    from ehl_jax.studies.sweep_output import plot_sweep, write_sweep
+
+    exponents, stokes, grid, config = _sweep_inputs(args)
+    devices = jax.local_device_count()
+    width, batches = batch_plan(len(exponents) * len(stokes), args.batch_size, devices)
+    print(
+        f"sweeping {len(exponents) * len(stokes)} scenes (n = {','.join(f'{n:g}' for n in exponents)} x St = "
+        f"{','.join(f'{s:g}' for s in stokes)}, N={grid.n_cells}) in {batches} batch(es) of {width} on "
+        f"{devices} device(s); the first batch compiles (~20-40 s)",
+        flush=True,
+    )
+    start = time.perf_counter()
+    result = sweep(exponents, stokes, grid=grid, config=config, batch_size=args.batch_size)
+    wall_s = time.perf_counter() - start
+    print(f"done in {wall_s:.2f} s\n{_sweep_table(result)}")
+    extra = dict(wall_s=wall_s, config=config_to_dict(grid, config), versions=versions())
+    json_path = write_sweep(result, args.out, **extra)
+    png_path = plot_sweep(result, Path(args.out) / "sweep.png")
+    print(f"wrote {json_path}, {png_path.name}")
+    return 0 if result.ok else 1
+
+
+def main(argv=None) -> int:
+    """Run the command line ``argv`` (default sys.argv[1:]); returns the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except _UsageError as exc:
+        exc.parser.print_usage(sys.stderr)
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except SystemExit as exc:  # --help, --version
+        return exc.code if isinstance(exc.code, int) else 0
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

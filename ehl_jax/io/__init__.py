@@ -1,0 +1,45 @@
+"""Files of runs: result.json and result.npz, gradient.json, settings, and the figures."""
+
+from ._files import (
+    SCALAR_FIELDS,
+    config_to_dict,
+    result_to_dict,
+    scales_to_dict,
+    scene_to_dict,
+    versions,
+    write_gradient,
+    write_result,
+)
+from ._plots import plot_summary
+from ._profile_table import read_profile_csv
+from ._settings import (
+    config_from_settings,
+    config_to_settings,
+    grid_from_dict,
+    grid_to_dict,
+    profile_from_dict,
+    profile_to_dict,
+    scene_from_settings,
+    scene_to_settings,
+)
+
+__all__ = [
+    "SCALAR_FIELDS",
+    "config_from_settings",
+    "config_to_dict",
+    "config_to_settings",
+    "grid_from_dict",
+    "grid_to_dict",
+    "plot_summary",
+    "profile_from_dict",
+    "read_profile_csv",
+    "profile_to_dict",
+    "result_to_dict",
+    "scales_to_dict",
+    "scene_from_settings",
+    "scene_to_dict",
+    "scene_to_settings",
+    "versions",
+    "write_gradient",
+    "write_result",
+]

@@ -1,0 +1,164 @@
+"""Writing a SimulationResult to disk: ``result.json`` (scalars, settings, versions) and
+``result.npz`` (end profiles and time series), and a gradient check to ``gradient.json``.
+The simulator core does no I/O; this does.
+
+JSON has no NaN or infinity: every non-finite number is written as ``null``.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import math
+import platform
+from pathlib import Path
+
+import numpy as np
+
+from .._results import SCALAR_FIELDS, SimulationResult
+
+__all__ = [
+    "SCALAR_FIELDS",
+    "result_to_dict",
+    "write_result",
+    "write_gradient",
+    "config_to_dict",
+    "scene_to_dict",
+    "scales_to_dict",
+    "versions",
+]
+
+_SERIES_FIELDS = (
+    "times",
+    "position",
+    "velocity",
+    "force",
+    "u_center",
+    "h_center",
+    "h_min",
+    "kinetic",
+    "elastic",
+    "dissipated",
+    "pressure",
+    "gap",
+)
+
+
+def _jsonable(value):
+    """Plain JSON types; non-finite floats become None, arrays become (nested) lists."""
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (int, np.integer)) and not isinstance(value, np.bool_):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, Path):
+        return str(value)
+    array = np.asarray(value)
+    if array.ndim == 0:
+        number = float(array)
+        return number if math.isfinite(number) else None
+    return [_jsonable(v) for v in array.tolist()]
+
+
+def _version(distribution: str, module: str | None = None) -> str | None:
+    try:
+        return importlib.metadata.version(distribution)
+    except importlib.metadata.PackageNotFoundError:
+        pass
+    if module is not None:
+        try:
+            return getattr(__import__(module), "__version__", None)
+        except ImportError:
+            return None
+    return None
+
+
+def versions() -> dict[str, str | None]:
+    """Versions of ehl_jax, its numerical stack and Python (None where not installed)."""
+    return {
+        "ehl_jax": _version("ehl-jax", "ehl_jax"),
+        "jax": _version("jax", "jax"),
+        "jaxlib": _version("jaxlib", "jaxlib"),
+        "diffrax": _version("diffrax", "diffrax"),
+        "equinox": _version("equinox", "equinox"),
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+    }
+
+
+def scene_to_dict(scene) -> dict:
+    """The fields of a Scene (SI units), the profile as its reference power law's n and k
+    (``scene_to_settings`` keeps the profile itself)."""
+    names = ("n", "k", "approach_speed", "mass", "e_star", "viscosity", "density", "poisson")
+    return {name: _jsonable(getattr(scene, name)) for name in names}
+
+
+def scales_to_dict(scales) -> dict:
+    """Scales in SI units (height H, radius L, pressure P, time T, volume H L^2) and St."""
+    names = ("height", "radius", "pressure", "time", "stokes", "printed_height", "volume", "force")
+    return {name: _jsonable(getattr(scales, name)) for name in names}
+
+
+def config_to_dict(grid=None, config=None, scene=None) -> dict:
+    """Grid and solver settings of a run (and the scene, if physical), as JSON-ready values."""
+    out: dict = {}
+    from ._settings import config_to_settings, grid_to_dict  # noqa: PLC0415
+
+    if grid is not None:
+        out["grid"] = grid_to_dict(grid)
+    if config is not None:
+        out["solver"] = {**config_to_settings(config), "solver": type(config.solver).__name__,
+                         "solver_settings": config_to_settings(config)["solver"],
+                         "adjoint": type(config.adjoint).__name__}
+    if scene is not None:
+        from ._settings import profile_to_dict  # noqa: PLC0415
+
+        out["scene"] = scene_to_dict(scene)
+        out["profile"] = profile_to_dict(scene.profile)
+    return out
+
+
+def result_to_dict(result: SimulationResult, **extra) -> dict:
+    """The scalars of ``result`` (plus grid_n, ok, scales and the physical bubble volume when
+    the run was physical) and ``extra`` (e.g. wall_s, config, versions), JSON-ready."""
+    out = {name: getattr(result, name) for name in SCALAR_FIELDS}
+    out["ok"] = result.ok
+    out["grid_n"] = int(np.asarray(result.r).size)
+    if result.scales is not None:
+        out["scales"] = scales_to_dict(result.scales)
+        out["bubble_volume_physical"] = result.bubble_volume_physical
+    out.update(extra)
+    return _jsonable(out)
+
+
+def write_result(result: SimulationResult, out_dir, **extra) -> tuple[Path, Path]:
+    """Write ``out_dir/result.json`` (``result_to_dict(result, **extra)``) and
+    ``out_dir/result.npz`` (r, h, p, u at the end and the time series: times, position,
+    velocity, force, u_center, h_center, h_min, kinetic, elastic, dissipated, and pressure and
+    gap of shape (times, cells)). Creates ``out_dir``; returns the two paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    json_path = out_dir / "result.json"
+    npz_path = out_dir / "result.npz"
+    data = result_to_dict(result, **extra)
+    json_path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
+    arrays = {name: np.asarray(getattr(result, name)) for name in ("r", "h", "p", "u")}
+    arrays.update({name: np.asarray(getattr(result.series, name)) for name in _SERIES_FIELDS})
+    np.savez(npz_path, **arrays)
+    return json_path, npz_path
+
+
+def write_gradient(out_dir, data: dict) -> Path:
+    """Write ``out_dir/gradient.json``: ``data`` (objective, value, gradient, ... as built by
+    ``ehl-jax gradient``) made JSON-ready, non-finite numbers as null. Creates ``out_dir``;
+    returns the path."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    json_path = out_dir / "gradient.json"
+    json_path.write_text(json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n")
+    return json_path
