@@ -19,6 +19,7 @@ from . import _dry_contact as dry_contact  # noqa: E402
 from . import _resolution as resolution  # noqa: E402
 from . import _scenes as scenes  # noqa: E402
 from ._checks import QuasiStaticWarning  # noqa: E402
+from ._cache import enable_compilation_cache  # noqa: E402
 from ._discretise import GridConfig, discretise  # noqa: E402
 from ._dynamics import Discretisation, Forcing, profile_forcing, vector_field  # noqa: E402
 from ._finite_differences import GradientCheck, central_difference, check_gradient, fd_step  # noqa: E402
@@ -78,6 +79,7 @@ __all__ = [
     "discretise",
     "dry_contact",
     "elastic_kernel",
+    "enable_compilation_cache",
     "fd_step",
     "normalised_k",
     "observe",

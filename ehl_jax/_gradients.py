@@ -208,7 +208,7 @@ def _differentiable(objective, scene, wrt, model, config, smoothing, threshold) 
         objective_function(objective), params, dict(zip(names, paths)), scene, model, gradient_config(config),
         smoothing, threshold
     )
-    return _package(value, grads, status)
+    return _package(value, {name: grads[name] for name in names}, status)  # in the order asked
 
 
 def scene_model(scene, grid: GridConfig | None = None) -> Discretisation:

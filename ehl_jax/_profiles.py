@@ -216,18 +216,18 @@ def _check_table(r: np.ndarray, z: np.ndarray) -> None:
     for name, values in (("r", r), ("z", z)):
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:
-            raise ValueError(f"profile table: sample {bad[0]}: {name} = {values[bad[0]]!r} is not a finite number")
+            raise ValueError(f"profile table: sample {bad[0]}: {name} = {float(values[bad[0]])!r} is not a finite number")
         bad = np.flatnonzero(values < 0)
         if bad.size:
-            raise ValueError(f"profile table: sample {bad[0]}: {name} = {values[bad[0]]!r} is negative")
+            raise ValueError(f"profile table: sample {bad[0]}: {name} = {float(values[bad[0]])!r} is negative")
     if r[0] != 0.0 or z[0] != 0.0:
-        raise ValueError(f"profile table: sample 0: (r, z) = ({r[0]!r}, {z[0]!r}); the table must start at the apex (0, 0)")
+        raise ValueError(f"profile table: sample 0: (r, z) = ({float(r[0])!r}, {float(z[0])!r}); the table must start at the apex (0, 0)")
     bad = np.flatnonzero(np.diff(r) <= 0)
     if bad.size:
-        raise ValueError(f"profile table: sample {bad[0] + 1}: r = {r[bad[0] + 1]!r} after {r[bad[0]]!r}; r must be sorted and strictly rising")
+        raise ValueError(f"profile table: sample {bad[0] + 1}: r = {float(r[bad[0] + 1])!r} after {float(r[bad[0]])!r}; r must be sorted and strictly rising")
     bad = np.flatnonzero(np.diff(z) <= 0)
     if bad.size:
-        raise ValueError(f"profile table: sample {bad[0] + 1}: z = {z[bad[0] + 1]!r} after {z[bad[0]]!r}; the profile must rise strictly (monotone)")
+        raise ValueError(f"profile table: sample {bad[0] + 1}: z = {float(z[bad[0] + 1])!r} after {float(z[bad[0]])!r}; the profile must rise strictly (monotone)")
 
 
 def as_profile(shape) -> AbstractProfile:

@@ -17,6 +17,8 @@ trial step failed, 2 bad input (``error: <message>`` on stderr).
 
 from __future__ import annotations
 
+# No JAX import at module level: the parser (--help, usage errors) stays fast; the commands
+# import ehl_jax and this package's solver modules after the compilation cache is on.
 import argparse
 import json
 import math
@@ -26,15 +28,13 @@ import tomllib
 import warnings
 from pathlib import Path
 
-import ehl_jax
-
-from .design import PowerLawDesign
-from .family import TwoPowerDesign
-from .loop import OPTIMIZER_NAMES, numerics, resume, run
-from .objectives import OBJECTIVE_NAMES, from_name
-from .scene import DEFAULTS, default_scene, soft_scene
-
 __all__ = ["main", "build_parser"]
+
+# Literal copies of optimize.objectives.OBJECTIVE_NAMES, optimize.loop.OPTIMIZER_NAMES and
+# ehl_jax.scenes.DEFAULTS (a test checks that they are equal), so that the parser imports no JAX.
+OBJECTIVE_NAMES = ("bubble", "contact", "combined")
+OPTIMIZER_NAMES = ("adam", "lbfgs")
+DEFAULTS = dict(radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscosity=1.81e-5, approach_speed=0.05)
 
 DEFAULT_OUT = "runs/optimize"
 FAMILIES = ("power-law", "two-power")
@@ -97,6 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
     loop.add_argument("--no-plots", action="store_true", help="skip convergence.png and profiles.png")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"run folder (default {DEFAULT_OUT})")
     p.add_argument("--resume", action="store_true", help="continue the run in --out for --steps more iterations")
+    p.add_argument("--no-cache", action="store_true",
+                   help="do not read or write the persistent compilation cache (as EHL_JAX_CACHE_DIR=off; "
+                        "default: the folder EHL_JAX_CACHE_DIR or ~/.cache/ehl-jax/jax-<versions>)")
     return p
 
 
@@ -165,6 +168,9 @@ def _start(text):
 
 
 def _design(args, radius):
+    from .design import PowerLawDesign
+    from .family import TwoPowerDesign
+
     vary = tuple(v.strip() for v in str(args.vary).split(",") if v.strip())
     if args.family == "power-law":
         if args.start is not None:
@@ -183,6 +189,10 @@ def _design(args, radius):
 
 
 def _scene(args, radius):
+    import ehl_jax
+
+    from .scene import default_scene, soft_scene
+
     common = dict(n=args.n, radius=radius or DEFAULTS["radius"], poisson=args.poisson, density=args.density,
                   viscosity=args.eta)
     if args.c_over_v is not None:
@@ -202,6 +212,9 @@ def _scene(args, radius):
 
 
 def _setup(args):
+    from .loop import numerics
+    from .objectives import from_name
+
     radius = _normalise(args.normalise)
     design = _design(args, radius)
     for name in ("eta", "V", "density", "mass", "e_star", "k", "contact_threshold"):
@@ -222,6 +235,8 @@ def _setup(args):
 
 
 def _describe(scene) -> str:
+    import ehl_jax
+
     sc = ehl_jax.scales(scene)
     phi = float(ehl_jax.quasi_static_phi(scene)) if scene.density is not None else None
     lines = [
@@ -240,6 +255,14 @@ def _shape(params: dict) -> str:
     return f"n={params['n']:.5g}"
 
 
+def _prepare(args) -> None:
+    """The persistent compilation cache on unless --no-cache or EHL_JAX_CACHE_DIR=off
+    (ehl_jax._cache.prepare_cli), before the first JAX import."""
+    from ehl_jax._cache import prepare_cli
+
+    prepare_cli(no_cache=args.no_cache)
+
+
 def main(argv=None) -> int:
     try:
         args = _parse_args(argv)
@@ -254,6 +277,11 @@ def main(argv=None) -> int:
         return 2
     started = time.perf_counter()
     try:
+        _prepare(args)
+        import ehl_jax
+
+        from .loop import resume, run
+
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
             if args.resume:

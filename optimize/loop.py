@@ -186,10 +186,12 @@ def _loop(design, objective, scene, optimizer, opt_name, lr, *, steps, ftol, gto
     first = last["iteration"] + 1
     for iteration in range(first, first + steps):
         t0 = time.perf_counter()
-        if opt_name == "lbfgs":
-            updates, new_state = optimizer.update(grad, opt_state, theta, value=jnp.asarray(value), grad=grad)
-        else:
-            updates, new_state = optimizer.update(grad, opt_state, theta)
+        # optax mixes Python floats with its int32 step count: standard promotion, whatever the caller set
+        with jax.numpy_dtype_promotion("standard"):
+            if opt_name == "lbfgs":
+                updates, new_state = optimizer.update(grad, opt_state, theta, value=jnp.asarray(value), grad=grad)
+            else:
+                updates, new_state = optimizer.update(grad, opt_state, theta)
         slope = _dot(grad, updates)
         scale, rejected, accepted = 1.0, [], None
         for _attempt in range(max_retries + 1):

@@ -7,6 +7,7 @@ import json
 
 import pytest
 
+import ehl_jax
 import optimize
 from optimize.cli import main
 from optimize.objectives import Evaluation
@@ -180,3 +181,25 @@ def test_cli_two_power_family(tmp_path):
 def test_cli_bad_input(argv, message, tmp_path):
     code, _, err = _cli(argv + ["--out", str(tmp_path / "x"), "--steps", "0"])
     assert code == 2 and "error:" in err and message in err
+
+
+def test_resume_restores_every_setting_exactly(tmp_path):
+    """A run started from Python with non-default solver settings and grid options, stopped
+    after one step and resumed, repeats the uninterrupted run to the last digit: every setting
+    and the optimiser state travel through the run folder."""
+    import diffrax
+
+    grid = ehl_jax.GridConfig(n_cells=40, outer_gap=250.0)
+    config = ehl_jax.SolverConfig(rtol=2e-5, atol=2e-5, dt0=2e-4, max_steps=3000, t_max=20.0,
+                                  adjoint=diffrax.ForwardMode())
+    common = dict(grid=grid, config=config, plots=False, log=None)
+    whole = optimize.run(DESIGN, optimize.bubble(), optimize.default_scene(n=4.0), "adam", steps=3,
+                         out=tmp_path / "whole", **common)
+    optimize.run(DESIGN, optimize.bubble(), optimize.default_scene(n=4.0), "adam", steps=1, out=tmp_path / "cut",
+                 **common)
+    resumed = optimize.resume(tmp_path / "cut", steps=2, plots=False, log=None)
+    assert [it["objective"] for it in resumed.iterates] == [it["objective"] for it in whole.iterates]
+    assert [it["params"] for it in resumed.iterates] == [it["params"] for it in whole.iterates]
+    saved = json.loads((tmp_path / "cut" / "config.json").read_text())["numerics"]
+    assert saved["grid"]["outer_gap"] == 250.0 and saved["solver"]["max_steps"] == 3000
+    assert saved["solver"]["adjoint"] == {"name": "ForwardMode"}

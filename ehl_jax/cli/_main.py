@@ -19,22 +19,37 @@ solver reports a failure (the outputs are still written), 2 on bad input (printe
 ``error: <message>`` on stderr).
 """
 
-# BLAS is pinned to one thread by importing ehl_jax (see ehl_jax/__init__.py).
+# Nothing here imports JAX at module level: building the parser (and so --help, --version and
+# usage errors) stays fast. The command functions import ehl_jax (which pins BLAS to one thread,
+# see ehl_jax/__init__.py) after _prepare() has turned on the persistent compilation cache.
 import argparse
 import math
+import os
 import sys
 import time
 import warnings
 from pathlib import Path
 
-import equinox as eqx
-
-import ehl_jax
-from ehl_jax._checks import PHI_LIMIT, check_exponent, check_positive
-from ehl_jax._gradients import DIMENSIONLESS_FIELDS, OBJECTIVES, SCENE_FIELDS
-from ehl_jax._simulate import SOLVER_NAMES
-
 __all__ = ["main", "build_parser"]
+
+# Literal copies of the library's names, so that the parser needs no JAX import; a test checks
+# that they equal ehl_jax._simulate.SOLVER_NAMES, ehl_jax._gradients.OBJECTIVES, SCENE_FIELDS,
+# DIMENSIONLESS_FIELDS and ehl_jax._checks.PHI_LIMIT.
+SOLVER_NAMES = ("kvaerno5", "kvaerno3", "implicit_euler")
+OBJECTIVES = (
+    "bubble_volume",
+    "bubble_volume_exact",
+    "bubble_volume_physical",
+    "contact_area",
+    "contact_area_physical",
+    "dimple_depth",
+    "h_min",
+    "t_end",
+    "u_center",
+)
+SCENE_FIELDS = ("n", "k", "approach_speed", "mass", "e_star", "viscosity")
+DIMENSIONLESS_FIELDS = ("n", "stokes")
+PHI_LIMIT = 0.1
 
 DEFAULT_STOKES = 1000.0
 DEFAULT_OUT = "runs/simulate"
@@ -56,6 +71,29 @@ WRT_DIMENSIONLESS = ("n", "stokes")
 WRT_PHYSICAL = ("n", "k", "approach_speed")
 # central differences (f(x + h) - f(x - h)) / 2h with h = 1e-4 |x| (ehl_jax.check_gradient)
 FD_TIGHT_TOL = 1e-7  # looser solver tolerances: a note that the differences carry solver noise
+
+
+def check_exponent(n):
+    from ehl_jax._checks import check_exponent as check
+
+    return check(n)
+
+
+def check_positive(name, value):
+    from ehl_jax._checks import check_positive as check
+
+    return check(name, value)
+
+
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("ehl-jax")
+    except metadata.PackageNotFoundError:
+        import ehl_jax
+
+        return ehl_jax.__version__
 
 
 class _UsageError(Exception):
@@ -116,6 +154,7 @@ def _add_simulate(sub) -> None:
     _add_point(p)
     _add_numerics(p)
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output folder (default {DEFAULT_OUT})")
+    _add_cache_flag(p)
     p.set_defaults(func=_cmd_simulate)
 
 
@@ -167,18 +206,114 @@ def _add_gradient(sub) -> None:
         metavar="DIR",
         help=f"output folder (default {DEFAULT_GRADIENT_OUT})",
     )
+    _add_cache_flag(p)
     p.set_defaults(func=_cmd_gradient)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ehl-jax", description="Soft elastohydrodynamic impact simulator (JAX/diffrax).")
-    parser.add_argument("--version", action="version", version=f"%(prog)s {ehl_jax.__version__}")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     _add_simulate(sub)
     _add_gradient(sub)
     _add_reproduce(sub)
     _add_sweep(sub)
+    _add_warmup(sub)
     return parser
+
+
+CACHE_HELP = (
+    "compilation cache: compiled programs are kept in a folder (EHL_JAX_CACHE_DIR, default "
+    "$XDG_CACHE_HOME or ~/.cache /ehl-jax/jax-<versions>; EHL_JAX_CACHE_DIR=off turns it off), so a "
+    "later run skips the XLA compile"
+)
+
+
+def _add_cache_flag(p) -> None:
+    p.add_argument("--no-cache", action="store_true",
+                   help="do not read or write the persistent compilation cache (as EHL_JAX_CACHE_DIR=off)")
+
+
+WARMUP_TARGETS = ("simulate", "gradient", "optimize")
+
+
+def _add_warmup(sub) -> None:
+    p = sub.add_parser(
+        "warmup",
+        help="compile the default configurations into the compilation cache ahead of time",
+        description="Compile (and run once) the default configurations so that later runs in new processes "
+        "load them from the persistent compilation cache: simulate and gradient (dimensionless, forward mode) "
+        "at each --grid, and ehl-optimize's default evaluation (100 cells); print the cache folder and its "
+        "size. n and St are traced, so one compile serves every n and St at a grid size. " + CACHE_HELP + ".",
+    )
+    p.add_argument("--grid", default="200", metavar="LIST",
+                   help="comma-separated cell counts for simulate and gradient (default 200)")
+    p.add_argument("--only", default=",".join(WARMUP_TARGETS), metavar="LIST",
+                   help=f"which of {','.join(WARMUP_TARGETS)} (default all)")
+    p.set_defaults(func=_cmd_warmup, no_cache=False)
+
+
+def _format_bytes(n: int) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n} B"
+
+
+def _cmd_warmup(args) -> int:
+    import contextlib
+    import io
+    import tempfile
+
+    from ehl_jax._cache import cache_stats
+
+    folder = args.cache_dir
+    if folder is None:
+        print("warning: the compilation cache is off (EHL_JAX_CACHE_DIR=off or unusable): warming up this "
+              "process only", file=sys.stderr)
+    grids = [int(g) for g in _float_list("--grid", args.grid) if g == int(g)]
+    if not grids or any(g < 16 for g in grids):
+        raise ValueError(f"--grid {args.grid}: need integers >= 16")
+    only = tuple(item.strip() for item in args.only.split(","))
+    bad = [item for item in only if item not in WARMUP_TARGETS]
+    if bad or not only:
+        raise ValueError(f"--only {args.only}: choose among {','.join(WARMUP_TARGETS)}")
+    jobs = []
+    for n_cells in grids:
+        if "simulate" in only:
+            jobs.append((f"simulate --grid {n_cells}", ["simulate", "--grid", str(n_cells)]))
+        if "gradient" in only:
+            jobs.append((f"gradient --grid {n_cells}", ["gradient", "--grid", str(n_cells)]))
+    if "optimize" in only:
+        jobs.append(("ehl-optimize --steps 0 (grid 100)", None))
+    before = cache_stats(folder) if folder is not None else (0, 0)
+    code = 0
+    with tempfile.TemporaryDirectory(prefix="ehl-jax-warmup-") as tmp:
+        for i, (label, argv) in enumerate(jobs):
+            start = time.perf_counter()
+            out = io.StringIO()
+            with contextlib.redirect_stdout(out):
+                if argv is None:  # its own process: ehl_jax.cli does not import optimize
+                    import subprocess
+
+                    run = subprocess.run([sys.executable, "-m", "optimize.cli", "--steps", "0", "--no-plots",
+                                          "--out", f"{tmp}/opt"], capture_output=True, text=True)
+                    rc = run.returncode
+                    if rc:
+                        print(run.stdout + run.stderr, file=sys.stderr)
+                else:
+                    sub_args = build_parser().parse_args([*argv, "--out", f"{tmp}/{i}"])
+                    rc = sub_args.func(sub_args)
+            print(f"  {label:<36} {time.perf_counter() - start:6.1f} s" + ("" if rc == 0 else f"  (exit {rc})"),
+                  flush=True)
+            code = max(code, rc)
+    if folder is not None:
+        count, size = cache_stats(folder)
+        added = count - before[0]
+        print(f"compilation cache: {folder}\n  {count} entries, {_format_bytes(size)} ({added:+d} entries)"
+              + ("" if os.access(folder, os.W_OK) else "; read-only: nothing written"))
+    return code
 
 
 def _add_reproduce(sub) -> None:
@@ -192,6 +327,7 @@ def _add_reproduce(sub) -> None:
     )
     p.add_argument("--quick", action="store_true", help="coarse preset (CI): 64 cells, short baseline, 4-point sweep")
     p.add_argument("--out", default="reproduce", metavar="DIR", help="output folder (default reproduce)")
+    _add_cache_flag(p)
     p.set_defaults(func=_cmd_reproduce)
 
 
@@ -215,6 +351,8 @@ def _exponent(args) -> float:
 
 def _scene(args):
     """The Scene of the physical flags, or None for a dimensionless run; ValueError on a mix."""
+    import ehl_jax
+
     profile = getattr(args, "profile", None)
     if profile is not None:
         return _tabulated_scene(args)
@@ -251,6 +389,7 @@ def _solid(args) -> dict:
 
 def _tabulated_scene(args):
     """A Scene with the tabulated profile of --profile and the material flags (no --n, --k, --stokes)."""
+    import ehl_jax
     from ehl_jax.io import read_profile_csv
 
     clash = [flag for flag, value in (("--n", args.n), ("--k", args.k), ("--stokes", args.stokes)) if value is not None]
@@ -265,6 +404,8 @@ def _tabulated_scene(args):
 
 
 def _configs(args):
+    import ehl_jax
+
     if args.grid < 16:
         raise ValueError(f"--grid {args.grid}: need at least 16 cells")
     grid = ehl_jax.GridConfig(n_cells=args.grid, clustered=not args.uniform)
@@ -307,6 +448,7 @@ def _summary(result, wall_s: float, phi: float | None) -> str:
 
 
 def _cmd_simulate(args) -> int:
+    import ehl_jax
     from ehl_jax.io import config_to_dict, plot_summary, versions, write_result
 
     scene = _scene(args)
@@ -374,6 +516,9 @@ def _objective(args, physical: bool) -> str:
 
 def _cmd_gradient(args) -> int:
     import diffrax
+    import equinox as eqx
+
+    import ehl_jax
 
     from ehl_jax.io import config_to_dict, versions, write_gradient
 
@@ -492,6 +637,7 @@ def _add_sweep(sub) -> None:
     num.add_argument("--max-steps", type=int, metavar="M", help="solver step limit per scene (default 4096)")
     num.add_argument("--batch-size", type=int, metavar="B", help="scenes per vmapped solve (default all)")
     p.add_argument("--out", default="runs/sweep", metavar="DIR", help="output folder (default runs/sweep)")
+    _add_cache_flag(p)
     p.set_defaults(func=_cmd_sweep)
 
 
@@ -561,6 +707,15 @@ def _cmd_sweep(args) -> int:
     return 0 if result.ok else 1
 
 
+def _prepare(args) -> None:
+    """Before the first JAX import of a command: turn on the persistent compilation cache
+    (unless --no-cache or EHL_JAX_CACHE_DIR=off; ehl_jax._cache.prepare_cli) and record its
+    folder (or None) in ``args.cache_dir``."""
+    from ehl_jax._cache import prepare_cli
+
+    args.cache_dir = prepare_cli(no_cache=getattr(args, "no_cache", False))
+
+
 def main(argv=None) -> int:
     """Run the command line ``argv`` (default sys.argv[1:]); returns the exit code."""
     parser = build_parser()
@@ -573,6 +728,7 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else 0
     try:
+        _prepare(args)
         return args.func(args)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -1,0 +1,131 @@
+"""The shape of the code: imports go only downward through the layers, and the Reynolds
+operator's summation-by-parts identity holds for random inputs."""
+
+import ast
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import ehl_jax
+from ehl_jax._reynolds import dissipation_rate, film_rate
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# Layer of each module (lower numbers below); a module may import its own layer or lower ones.
+LAYERS = {
+    0: ("ehl_jax._types", "ehl_jax._status", "ehl_jax._checks"),
+    1: ("ehl_jax._grid", "ehl_jax._kernel", "ehl_jax._reynolds", "ehl_jax._dry_contact", "ehl_jax._profiles"),
+    2: ("ehl_jax._scales", "ehl_jax._scenes", "ehl_jax._dynamics", "ehl_jax._discretise"),
+    3: ("ehl_jax._solve", "ehl_jax._smooth", "ehl_jax._observables"),
+    4: ("ehl_jax._results",),
+    5: ("ehl_jax._simulate",),
+    6: ("ehl_jax._gradients", "ehl_jax._resolution", "ehl_jax._sweep"),
+    7: ("ehl_jax._finite_differences",),
+    8: ("ehl_jax",),
+    9: ("ehl_jax.io",),
+    10: ("ehl_jax.studies",),
+    11: ("ehl_jax.cli",),
+    12: ("optimize",),
+}
+
+
+def _layer(module: str) -> int | None:
+    best = None
+    for layer, prefixes in LAYERS.items():
+        for prefix in prefixes:
+            if module == prefix or module.startswith(prefix + "."):
+                if best is None or len(prefix) > best[1]:
+                    best = (layer, len(prefix))
+    return None if best is None else best[0]
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _imports(path: Path) -> list[str]:
+    return _imports_of(path.read_text(), _module_name(path), path.name == "__init__.py")
+
+
+def _imports_of(source: str, name: str, is_package: bool) -> list[str]:
+    """Absolute names of the project modules that a source imports (relative imports resolved)."""
+    package = name if is_package else name.rpartition(".")[0]
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out += [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if node.module:  # "from . import _x" imports ehl_jax._x, not ehl_jax itself
+                out.append(target)
+            out += [f"{target}.{alias.name}" for alias in node.names]
+    return [m for m in out if m.split(".")[0] in ("ehl_jax", "optimize")]
+
+
+def _project_files():
+    return sorted(p for pkg in ("ehl_jax", "optimize") for p in (ROOT / pkg).rglob("*.py"))
+
+
+def test_every_module_has_a_layer():
+    unplaced = [_module_name(p) for p in _project_files() if _layer(_module_name(p)) is None]
+    assert not unplaced, f"modules without a layer in LAYERS: {unplaced}"
+
+
+def test_imports_only_go_down():
+    upward = []
+    for path in _project_files():
+        own = _layer(_module_name(path))
+        for target in _imports(path):
+            layer = _layer(target)
+            # "from ehl_jax._x import y" also lists "ehl_jax._x.y", which is no module: skip unknowns
+            if layer is not None and layer > own and not _is_parent_package(target, _module_name(path)):
+                upward.append(f"{_module_name(path)} (layer {own}) imports {target} (layer {layer})")
+    assert not upward, "\n".join(upward)
+
+
+def _is_parent_package(target: str, module: str) -> bool:
+    """Importing a subpackage runs its parents' __init__: ``ehl_jax.io._files`` inside ``ehl_jax.io``."""
+    return module.startswith(target + ".") and target.count(".") >= 1
+
+
+def test_layer_check_catches_an_upward_import():
+    """The walk must be able to fail: a core module importing the CLI or the studies is flagged."""
+    source = (ROOT / "ehl_jax" / "_grid.py").read_text() + "\nfrom .cli import main\nfrom ehl_jax.studies import baseline\n"
+    own = _layer("ehl_jax._grid")
+    upward = {m for m in _imports_of(source, "ehl_jax._grid", False) if (_layer(m) or 0) > own}
+    assert {"ehl_jax.cli", "ehl_jax.studies"} <= upward
+
+
+def test_public_api_is_curated():
+    """The package's __all__ names exist and none of them is a private module."""
+    for name in ehl_jax.__all__:
+        assert hasattr(ehl_jax, name), name
+        assert not name.startswith("_")
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_reynolds_summation_by_parts(seed):
+    """4 sum_j w_j p_j dh_j/dt = -(dissipation) for random gaps, pressures and clustered grids
+    (docs/model.md section 11): the discrete energy identity is exact, to round-off."""
+    rng = np.random.default_rng(seed)
+    n_cells = int(rng.integers(16, 80))
+    grid = ehl_jax.clustered_grid(n_cells, float(rng.uniform(3, 6)), r_rim=float(rng.uniform(0.5, 1.5)),
+                                  rim_width=float(rng.uniform(0.02, 0.2)))
+    gap = jnp.asarray(rng.uniform(1e-3, 2.0, n_cells))
+    gap_out = jnp.asarray(rng.uniform(1.0, 20.0))
+    pressure = jnp.asarray(rng.normal(size=n_cells))
+    stokes = jnp.asarray(10.0 ** rng.uniform(1, 5))
+    power = 4.0 * jnp.sum(grid.weights * pressure * film_rate(grid, stokes, gap, gap_out, pressure))
+    dissipation = dissipation_rate(grid, stokes, gap, gap_out, pressure)
+    assert float(dissipation) > 0
+    assert float(power) == pytest.approx(-float(dissipation), rel=1e-12)

@@ -1,0 +1,250 @@
+"""The persistent compilation cache of the command lines (ehl_jax/_cache.py) and their fast start.
+
+The CLI runs are subprocesses (a fresh process is the point), each with its own cache folder
+under tmp_path; the in-process tests restore JAX's cache state afterwards.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ehl_jax
+from ehl_jax import _cache
+
+ROOT = Path(__file__).resolve().parents[1]
+RUN = ["-m", "ehl_jax.cli", "simulate", "--n", "2", "--stokes", "1000", "--grid", "32"]
+WARNING = "compilation cache:"
+
+
+def _env(cache) -> dict:
+    env = dict(os.environ)
+    env[_cache.ENV_VAR] = str(cache)
+    env.pop("EQX_ON_ERROR", None)  # the command line's own choice
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+    return env
+
+
+def _simulate(cache, out):
+    proc = subprocess.run([sys.executable, *RUN, "--out", str(out)], env=_env(cache), capture_output=True,
+                          text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return proc
+
+
+def _numbers(out: Path) -> dict:
+    data = json.loads((out / "result.json").read_text())
+    data.pop("wall_s")
+    return data
+
+
+def _assert_same(a: Path, b: Path) -> None:
+    assert _numbers(a) == _numbers(b)  # exact: every float compares bit for bit through its repr
+    with np.load(a / "result.npz") as x, np.load(b / "result.npz") as y:
+        assert sorted(x.files) == sorted(y.files)
+        for name in x.files:
+            assert x[name].tobytes() == y[name].tobytes(), name
+
+
+def _entries(folder: Path) -> set[str]:
+    return {p.name for p in folder.glob("*.xla")}
+
+
+@pytest.fixture(scope="module")
+def cold(tmp_path_factory):
+    """One cold run into an empty cache folder: (cache folder, output folder)."""
+    root = tmp_path_factory.mktemp("cold")
+    cache, out = root / "cache", root / "out"
+    proc = _simulate(cache, out)
+    assert WARNING not in proc.stderr
+    assert _entries(cache), "the cold run wrote no cache entry"
+    return cache, out
+
+
+def test_warm_run_is_bit_identical_and_writes_nothing(cold, tmp_path):
+    cache, out = cold
+    before = _entries(cache)
+    proc = _simulate(cache, tmp_path / "warm")
+    assert WARNING not in proc.stderr
+    _assert_same(out, tmp_path / "warm")
+    assert _entries(cache) == before  # every compiled program came from the cache
+
+
+def test_corrupt_cache_recompiles_with_one_warning(cold, tmp_path):
+    cache = tmp_path / "cache"
+    shutil.copytree(cold[0], cache)
+    rng = np.random.default_rng(0)
+    for entry in cache.glob("*.xla"):  # half truncated, half garbage
+        data = entry.read_bytes()
+        entry.write_bytes(data[: len(data) // 2] if rng.random() < 0.5 else rng.bytes(len(data)))
+    (cache / "garbage.bin").write_bytes(rng.bytes(1000))
+    (cache / "junk.xla").write_bytes(b"not an entry")
+    (cache / "a-folder.xla").mkdir()
+    proc = _simulate(cache, tmp_path / "out")
+    assert proc.stderr.count(WARNING) == 1, proc.stderr
+    _assert_same(cold[1], tmp_path / "out")
+    # the recompiled programs were written back, whole
+    assert all(p.read_bytes().startswith(b"EHLJAXC1") for p in cache.glob("jit*.xla"))
+
+
+def test_unusable_cache_folder_warns_once(tmp_path):
+    not_a_folder = tmp_path / "file"
+    not_a_folder.write_text("x")
+    proc = _simulate(not_a_folder, tmp_path / "out")
+    assert proc.stderr.count(WARNING) == 1, proc.stderr
+
+
+@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="needs POSIX permissions (root ignores them)")
+def test_read_only_cache_folder_reads_and_does_not_write(cold, tmp_path):
+    cache = tmp_path / "cache"
+    shutil.copytree(cold[0], cache)
+    entries = _entries(cache)
+    (cache / next(iter(entries))).unlink()  # one miss to (not) write
+    os.chmod(cache, 0o555)
+    try:
+        proc = _simulate(cache, tmp_path / "out")
+    finally:
+        os.chmod(cache, 0o755)
+    assert WARNING not in proc.stderr
+    assert len(_entries(cache)) == len(entries) - 1
+    _assert_same(cold[1], tmp_path / "out")
+
+
+# ---- in-process: the file cache itself (JAX's global cache state restored afterwards)
+
+
+@pytest.fixture
+def jax_cache():
+    import jax
+    from jax._src import compilation_cache as cc
+
+    names = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
+             "jax_persistent_cache_min_entry_size_bytes", "jax_persistent_cache_enable_xla_caches")
+    saved = {name: getattr(jax.config, name) for name in names}
+    state = (cc._cache, cc._cache_initialized)
+    _cache._Warn.done = False
+    yield _cache._state
+    cc._cache, cc._cache_initialized = state
+    for name, value in saved.items():
+        jax.config.update(name, value)
+    _cache._Warn.done = False
+
+
+def _compile_fresh(k: int = 3):
+    """Trace anew (a new function object) a program whose HLO is always the same."""
+    import jax
+    import jax.numpy as jnp
+
+    return float(jax.jit(lambda x: jnp.sin(x) * k + 1.0)(jnp.float64(0.5)))
+
+
+def test_file_cache_hits_survives_corruption_and_read_only(jax_cache, tmp_path, monkeypatch):
+    folder = ehl_jax.enable_compilation_cache(tmp_path / "c")
+    assert folder == (tmp_path / "c").absolute()
+    value = _compile_fresh()
+    cache = jax_cache["cache"]
+    assert cache.writes >= 1 and len(_entries(folder)) == cache.writes
+    _compile_fresh()
+    assert cache.hits >= 1
+    for entry in folder.glob("*.xla"):
+        entry.write_bytes(b"EHLJAXC1" + b"\0" * 40)
+    with pytest.warns(_cache.CacheWarning, match="corrupt entry") as record:
+        assert _compile_fresh() == value
+        assert _compile_fresh() == value
+    assert len(record) == 1
+    # read-only: reads, never writes, no warning
+    monkeypatch.setattr(_cache.os, "access", lambda path, mode: not mode & os.W_OK)
+    ehl_jax.enable_compilation_cache(folder)
+    before = {p: p.read_bytes() for p in folder.glob("*.xla")}
+    assert _compile_fresh() == value and jax_cache["cache"].hits == 1
+    assert _compile_fresh(k=5) == pytest.approx(np.sin(0.5) * 5 + 1.0)  # a miss, not written
+    assert {p: p.read_bytes() for p in folder.glob("*.xla")} == before
+
+
+def test_cache_folder_from_environment(monkeypatch, tmp_path):
+    monkeypatch.setenv(_cache.ENV_VAR, "off")
+    assert _cache.cache_dir_from_env() is None
+    assert _cache.prepare_cli() is None
+    monkeypatch.setenv(_cache.ENV_VAR, str(tmp_path / "mine"))
+    assert _cache.cache_dir_from_env() == tmp_path / "mine"
+    monkeypatch.delenv(_cache.ENV_VAR)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    import jax
+    import jaxlib
+
+    name = f"jax-{ehl_jax.__version__}-{jax.__version__}-{jaxlib.__version__}"
+    assert _cache.cache_dir_from_env() == tmp_path / "ehl-jax" / name
+
+
+# ---- fast start: the parsers need no JAX
+
+
+def test_cli_literals_equal_the_library():
+    from ehl_jax._checks import PHI_LIMIT
+    from ehl_jax._gradients import DIMENSIONLESS_FIELDS, OBJECTIVES, SCENE_FIELDS
+    from ehl_jax._scenes import DEFAULTS
+    from ehl_jax._simulate import SOLVER_NAMES
+    from ehl_jax.cli import _main
+    from optimize import cli as optimize_cli
+    from optimize.loop import OPTIMIZER_NAMES
+    from optimize.objectives import OBJECTIVE_NAMES
+
+    assert _main.SOLVER_NAMES == tuple(SOLVER_NAMES)
+    assert _main.OBJECTIVES == tuple(OBJECTIVES)
+    assert _main.SCENE_FIELDS == tuple(SCENE_FIELDS)
+    assert _main.DIMENSIONLESS_FIELDS == tuple(DIMENSIONLESS_FIELDS)
+    assert _main.PHI_LIMIT == PHI_LIMIT
+    assert optimize_cli.OBJECTIVE_NAMES == tuple(OBJECTIVE_NAMES)
+    assert optimize_cli.OPTIMIZER_NAMES == tuple(OPTIMIZER_NAMES)
+    assert optimize_cli.DEFAULTS == DEFAULTS
+
+
+_LOAD_ALONE = """
+import importlib.util, sys
+for name, path in (("cli_main", {main!r}), ("optimize_cli", {opt!r})):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.build_parser().format_help()
+    if name == "cli_main":
+        for command in ("simulate", "gradient", "sweep", "reproduce", "warmup"):
+            try:
+                module.build_parser().parse_args([command, "--help"])
+            except SystemExit:
+                pass
+heavy = sorted(m for m in ("jax", "jaxlib", "equinox", "diffrax", "numpy", "matplotlib") if m in sys.modules)
+assert not heavy, heavy
+"""
+
+
+def test_cli_modules_build_their_parsers_without_jax():
+    """The CLI modules themselves import only the standard library at module level."""
+    code = _LOAD_ALONE.format(main=str(ROOT / "ehl_jax" / "cli" / "_main.py"), opt=str(ROOT / "optimize" / "cli.py"))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+
+
+def _package_init_imports_jax(path: Path) -> bool:
+    return any(isinstance(node, ast.Import) and any(a.name.split(".")[0] == "jax" for a in node.names)
+               for node in ast.parse(path.read_text()).body)
+
+
+@pytest.mark.xfail(_package_init_imports_jax(ROOT / "ehl_jax" / "__init__.py")
+                   or _package_init_imports_jax(ROOT / "optimize" / "__init__.py"),
+                   reason="the package inits import JAX eagerly (ehl_jax/__init__.py, optimize/__init__.py)",
+                   strict=False)
+@pytest.mark.parametrize("module", ["ehl_jax.cli", "optimize.cli"])
+def test_help_does_not_import_jax(module):
+    code = (f"import sys; from {module} import main; code = main(['--help']); "
+            "assert code == 0; assert 'jax' not in sys.modules, 'jax imported'")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-2000:]
