@@ -63,3 +63,37 @@ def finite_or_none(x):
         return None
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+# --- the shared harness: start-up, --quick/--out, writing ------------------------------------
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def benchmark_parser(description: str, quick_help: str):
+    """An ArgumentParser with the flags every benchmark has: --quick (the CI preset, run by
+    tests/test_benchmarks.py) and --out (default benchmarks/results)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    parser.add_argument("--out", type=Path, default=RESULTS, help="output folder")
+    return parser
+
+
+def pin_one_core() -> int | None:
+    """Pin this process to one core (the timings' convention: 1.3-1.5x faster JAX runs on a
+    busy 2-core machine); returns the core, or None where affinity is not available."""
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    core = min(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {core})
+    return core
+
+
+def write_json(path: Path, payload: dict) -> Path:
+    """Write a benchmark's JSON (creating the folder)."""
+    import json
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(payload, indent=2))
+    return path

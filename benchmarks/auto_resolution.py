@@ -17,7 +17,6 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -31,7 +30,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info, timed  # noqa: E402
+from _machine import benchmark_parser, machine_info, timed  # noqa: E402
 from ehl_jax._resolution import auto_resolution, dry_impact, uses_dry_shortcut  # noqa: E402
 
 
@@ -43,9 +42,7 @@ def _run(n, stokes, grid, config) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="n = 2 at St = 1000 against 128 cells")
-    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results")
+    parser = benchmark_parser(__doc__.splitlines()[0], "n = 2 at St = 1000 against 128 cells")
     args = parser.parse_args(argv)
     cells = [(2.0, 1000.0)] if args.quick else [(n, st) for n in (2.0, 3.0, 6.0) for st in (100.0, 1000.0, 1e4)]
     accuracies = (0.03,) if args.quick else (0.01, 0.03)

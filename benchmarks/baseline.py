@@ -29,7 +29,6 @@ import os
 # pin BLAS to one thread; override by setting the env var
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -43,7 +42,7 @@ import numpy as np  # noqa: E402
 
 import ehl_jax.studies  # noqa: F401
 import ehl_jax  # noqa: E402
-from _machine import machine_info, finite_or_none, timed  # noqa: E402
+from _machine import benchmark_parser, machine_info, finite_or_none, timed  # noqa: E402
 from ehl_jax.studies.baseline import BaselineConfig, baseline_model, build_result, march, march_arguments  # noqa: E402
 
 FIELDS = ("bubble_volume", "dimple_depth", "h_min", "t_end", "u_center")
@@ -230,9 +229,7 @@ def notes(default: tuple[int, float]) -> list[str]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description="first-order baseline scheme vs the converged main solver")
-    parser.add_argument("--quick", action="store_true", help="CI-sized run (n = 2, N = 64/128, large dt)")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results"), help="output folder")
+    parser = benchmark_parser("first-order baseline scheme vs the converged main solver", "CI-sized run (n = 2, N = 64/128, large dt)")
     parser.add_argument("--stokes", type=float, default=1000.0)
     parser.add_argument("--shapes", type=float, nargs="+", help="profile exponents (default 2 3 6; quick 2)")
     parser.add_argument("--replot", type=Path, help="recompute the fits and the PNG of an existing JSON; no runs")

@@ -31,7 +31,6 @@ import os
 # pin BLAS to one thread; override by setting the env var
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
@@ -45,7 +44,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info, timed  # noqa: E402
+from _machine import benchmark_parser, machine_info, timed  # noqa: E402
 from ehl_jax._sweep import solve_batch, stack  # noqa: E402
 
 FULL = dict(exponents=(1.5, 2.0, 3.0, 6.0), stokes=(100.0, 300.0, 1000.0, 3000.0), cells=(100, 200), repeats=3,
@@ -245,12 +244,10 @@ def _report(row: dict) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description="vmapped batch of scenes against one by one")
-    parser.add_argument("--quick", action="store_true", help="N = 32, 4 scenes (n 2, 3 x St 100, 1000)")
+    parser = benchmark_parser("vmapped batch of scenes against one by one", "N = 32, 4 scenes (n 2, 3 x St 100, 1000)")
     parser.add_argument("--cells", type=int, nargs="+", help="grid sizes (default: full 100 200, quick 32)")
     parser.add_argument("--repeats", type=int, help="alternating timed repeats (default: full 3, quick 5)")
     parser.add_argument("--group-width", type=int, help="width of the grouped batches (full 4; 0: none)")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results"), help="output folder")
     args = parser.parse_args(argv)
 
     preset = QUICK if args.quick else FULL

@@ -11,13 +11,16 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one BLAS thread; set the variable to change it
 
-import argparse
+import sys
 import json
 import time
 
 import numpy as np
 
 import ehl_jax
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # benchmarks/ (_machine)
+from _machine import benchmark_parser  # noqa: E402
 
 FIELDS = ("bubble_volume", "dimple_depth", "h_min", "t_end", "u_center", "energy_error")
 
@@ -34,9 +37,7 @@ def run(n, stokes, n_cells, tol):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--out", default="benchmarks/results")
+    parser = benchmark_parser(__doc__, "CI-sized preset")
     args = parser.parse_args(argv)
     shapes = (2.0,) if args.quick else (2.0, 3.0, 6.0)
     grids = (32, 64) if args.quick else (100, 200, 400, 800)

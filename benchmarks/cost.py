@@ -32,7 +32,6 @@ import os
 # pin BLAS to one thread; override by setting the env var
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import resource  # noqa: E402
 import sys  # noqa: E402
@@ -46,7 +45,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info, finite_or_none, timed  # noqa: E402
+from _machine import benchmark_parser, machine_info, finite_or_none, timed  # noqa: E402
 
 PRESETS = {
     "full": dict(cells=(50, 100, 200, 400, 800), stokes=(1e2, 1e3, 1e4, 1e5), repeats=3, big_repeats=2, big_cells=800),
@@ -198,9 +197,7 @@ def plot(payload, path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description="cost of a forward run against N and St")
-    parser.add_argument("--quick", action="store_true", help="CI-sized run (N = 50, 100, 200; St = 1e2, 1e3)")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results"), help="output folder")
+    parser = benchmark_parser("cost of a forward run against N and St", "CI-sized run (N = 50, 100, 200; St = 1e2, 1e3)")
     parser.add_argument("--cells", type=int, nargs="+", help="grid sizes of the N sweep")
     parser.add_argument("--stokes", type=float, nargs="+", help="Stokes numbers of the St sweep")
     parser.add_argument("--n", type=float, default=2.0)

@@ -14,7 +14,6 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -30,18 +29,16 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info  # noqa: E402
+from _machine import benchmark_parser, machine_info  # noqa: E402
 from optimize.family import simulate_family  # noqa: E402
 from optimize.scene import DEFAULTS, soft_scene  # noqa: E402
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = benchmark_parser(__doc__.splitlines()[0], "CI-sized preset")
     parser.add_argument("--n-min", type=float, default=1.8)
     parser.add_argument("--cells", type=int, default=200)
     parser.add_argument("--c-over-v", type=float, default=100.0)
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"))
     args = parser.parse_args(argv)
     n2_values = (2.2, 4.0) if args.quick else (2.0, 2.2, 2.6, 3.0, 4.0, 6.0)
     shares = (0.5, 0.9, 1.0) if args.quick else (0.0, 0.5, 0.8, 0.9, 0.95, 0.99, 1.0)

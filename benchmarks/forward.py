@@ -28,7 +28,6 @@ import os
 # pin BLAS to one thread; override by setting the env var
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -41,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/ (radau_b
 import jax  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info, finite_or_none, timed  # noqa: E402
+from _machine import benchmark_parser, machine_info, finite_or_none, timed  # noqa: E402
 from radau_baseline import check_against_ehl_jax, problem_from_ehl_jax, solve_radau  # noqa: E402
 
 SOLVERS = ("kvaerno5", "kvaerno3", "implicit_euler")
@@ -213,9 +212,7 @@ def plot(rows, path: Path, n, stokes, rtol) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description="ehl_jax forward-solve benchmark vs SciPy Radau")
-    parser.add_argument("--quick", action="store_true", help="CI-sized run (N = 64, 128)")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results"), help="output folder")
+    parser = benchmark_parser("ehl_jax forward-solve benchmark vs SciPy Radau", "CI-sized run (N = 64, 128)")
     parser.add_argument("--cells", type=int, nargs="+", help="grid sizes (default: full 100 200 400 800, quick 64 128)")
     parser.add_argument("--radau-cells", type=int, nargs="+", help="grid sizes for Radau (default: same as --cells)")
     parser.add_argument("--solvers", nargs="+", default=list(SOLVERS), choices=SOLVERS)

@@ -39,7 +39,6 @@ import os
 # pin BLAS to one thread; override by setting the env var
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import resource  # noqa: E402
@@ -55,7 +54,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info, finite_or_none  # noqa: E402
+from _machine import benchmark_parser, machine_info, finite_or_none  # noqa: E402
 from ehl_jax import _gradients as gradients  # noqa: E402
 import diffrax  # noqa: E402
 
@@ -300,9 +299,7 @@ def plot(rows, path: Path, title: str) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description="ehl_jax gradient benchmark: value+gradient vs the forward run")
-    parser.add_argument("--quick", action="store_true", help="CI-sized run (N = 48, one timed repeat)")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results"), help="output folder")
+    parser = benchmark_parser("ehl_jax gradient benchmark: value+gradient vs the forward run", "CI-sized run (N = 48, one timed repeat)")
     parser.add_argument("--cells", type=int, default=None, help="grid size (default: full 200, quick 48)")
     parser.add_argument("--repeats", type=int, default=None, help="round-robin timed rounds after the second call (full 3, quick 1)")
     parser.add_argument("--objective", default="bubble_volume_physical", help="objective of the physical case")

@@ -9,12 +9,15 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one BLAS thread; set the variable to change it
 
-import argparse
+import sys
 import json
 
 import jax.numpy as jnp
 
 import ehl_jax
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # benchmarks/ (_machine)
+from _machine import benchmark_parser  # noqa: E402
 
 TIGHT = ehl_jax.SolverConfig(rtol=1e-10, atol=1e-10)
 
@@ -25,9 +28,7 @@ def smooth_volume(n, stokes, model):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--out", default="benchmarks/results")
+    parser = benchmark_parser(__doc__, "CI-sized preset")
     args = parser.parse_args(argv)
     cases = [(3.0, 1000.0)] if args.quick else [(n, st) for st in (100.0, 1000.0) for n in (2.0, 3.0, 6.0)]
     rows = []

@@ -36,7 +36,6 @@ import os
 # pin BLAS to one thread; override by setting the env var
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
@@ -49,7 +48,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository r
 
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info  # noqa: E402
+from _machine import benchmark_parser, machine_info  # noqa: E402
 from ehl_jax import _gradients as gradients  # noqa: E402
 import diffrax  # noqa: E402
 
@@ -297,9 +296,7 @@ def plot(rows: list[dict], stats: dict, path: Path, title: str) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description="ehl_jax gradient sweep: d(bubble volume)/dn over n at St = 1000")
-    parser.add_argument("--quick", action="store_true", help="7 points on 48 cells")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results"), help="output folder")
+    parser = benchmark_parser("ehl_jax gradient sweep: d(bubble volume)/dn over n at St = 1000", "7 points on 48 cells")
     parser.add_argument("--points", type=int, default=None, help="number of n values in [1.5, 6] (full 91, quick 7)")
     parser.add_argument("--cells", type=int, default=None, help="grid size (full: the default GridConfig, 200; quick 48)")
     parser.add_argument("--mode", choices=("reverse", "forward"), default=None,

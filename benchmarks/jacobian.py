@@ -25,7 +25,6 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -41,7 +40,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info, timed  # noqa: E402
+from _machine import benchmark_parser, machine_info, timed  # noqa: E402
 from ehl_jax._dynamics import gap, join_state, outer_gap, split_state  # noqa: E402
 from ehl_jax._reynolds import dissipation_rate, face_conductance, film_rate  # noqa: E402
 
@@ -129,9 +128,7 @@ def bench(n_cells: int, repeats: int) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="N = 32, 64")
-    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results")
+    parser = benchmark_parser(__doc__.splitlines()[0], "N = 32, 64")
     args = parser.parse_args(argv)
     cells = (32, 64) if args.quick else (100, 200, 400, 800)
     rows = []

@@ -28,7 +28,6 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
@@ -45,7 +44,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 import ehl_jax.studies  # noqa: F401
 import ehl_jax  # noqa: E402
-from _machine import machine_info, timed  # noqa: E402
+from _machine import benchmark_parser, machine_info, timed  # noqa: E402
 from radau_baseline import problem_from_ehl_jax, solve_radau  # noqa: E402
 
 QUANTITIES = ("bubble_volume", "h_min", "t_end")
@@ -249,9 +248,7 @@ def _print_speedups(cases) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="CI-sized preset")
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"))
+    parser = benchmark_parser(__doc__.splitlines()[0], "CI-sized preset")
     parser.add_argument("--add-radau-cells", type=int, nargs="*", metavar="N",
                         help="add Radau runs on these grids to the JSON in --out (same references) and redo the fronts")
     args = parser.parse_args(argv)

@@ -31,7 +31,6 @@ import os
 # pin BLAS to one thread; override by setting the env var
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
@@ -49,7 +48,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ehl_jax  # noqa: E402
-from _machine import machine_info, finite_or_none, timed  # noqa: E402
+from _machine import benchmark_parser, machine_info, finite_or_none, timed  # noqa: E402
 from ehl_jax._dynamics import join_state  # noqa: E402
 from ehl_jax._results import build_result  # noqa: E402
 from ehl_jax._solve import solver_message  # noqa: E402
@@ -583,9 +582,7 @@ def plot(payload, path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description="where the solvers fail: explicit stiffness, implicit status map, grid")
-    parser.add_argument("--quick", action="store_true", help="CI-sized run (about a minute)")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/results"), help="output folder")
+    parser = benchmark_parser("where the solvers fail: explicit stiffness, implicit status map, grid", "CI-sized run (about a minute)")
     parser.add_argument("--map-solvers", nargs="+", choices=IMPLICIT, help="implicit solvers of the status map")
     parser.add_argument("--skip", nargs="+", default=[], choices=("explicit", "map", "probe", "grid"),
                         help="studies to leave out")

@@ -11,48 +11,27 @@ import os
 # OPENBLAS_NUM_THREADS before importing ehl_jax (or numpy/jax) to change it.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import jax  # noqa: E402
+import sys  # noqa: E402
+from typing import TYPE_CHECKING  # noqa: E402
 
-jax.config.update("jax_enable_x64", True)
-
-from . import _dry_contact as dry_contact  # noqa: E402
-from . import _resolution as resolution  # noqa: E402
-from . import _scenes as scenes  # noqa: E402
-from ._checks import QuasiStaticWarning  # noqa: E402
-from ._cache import enable_compilation_cache  # noqa: E402
-from ._discretise import GridConfig, discretise  # noqa: E402
-from ._dynamics import Discretisation, Forcing, profile_forcing, vector_field  # noqa: E402
-from ._finite_differences import GradientCheck, central_difference, check_gradient, fd_step  # noqa: E402
-from ._gradients import (  # noqa: E402
-    OBJECTIVES,
-    DimensionlessScene,
-    GradientResult,
-    value_and_grad,
-    value_and_grad_dimensionless,
-)
-from ._grid import RadialGrid, clustered_grid, uniform_grid  # noqa: E402
-from ._kernel import ElasticKernel, elastic_kernel  # noqa: E402
-from ._observables import Observables, observe  # noqa: E402
-from ._profiles import AbstractProfile, PowerLaw, TabulatedProfile, TwoPower, normalised_k  # noqa: E402
-from ._resolution import DryImpact, auto_resolution, resolve  # noqa: E402
-from ._results import SimulationResult, TimeSeries  # noqa: E402
-from ._scales import Scales, Scene, quasi_static_phi, scales  # noqa: E402
-from ._simulate import simulate, simulate_dimensionless, solver_from_name  # noqa: E402
-from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area  # noqa: E402
-from ._solve import SolverConfig, Trajectory, default_solver, power_law_forcing, solve, solve_compiled, traced_config  # noqa: E402
-from ._status import Status  # noqa: E402
-from ._sweep import SweepResult, sweep  # noqa: E402
+# float64 in JAX: read by JAX when it is imported (lazily, on the first public name used);
+# set directly when JAX is imported already.
+os.environ["JAX_ENABLE_X64"] = "1"
+if "jax" in sys.modules:
+    sys.modules["jax"].config.update("jax_enable_x64", True)
 
 __version__ = "0.1.0"
 
 __all__ = [
     "AbstractProfile",
+    "AbstractRosenbrock",
     "Discretisation",
     "DimensionlessScene",
     "DryImpact",
     "ElasticKernel",
     "Forcing",
     "GradientCheck",
+    "GapGuard",
     "GradientResult",
     "GridConfig",
     "OBJECTIVES",
@@ -60,6 +39,8 @@ __all__ = [
     "PowerLaw",
     "QuasiStaticWarning",
     "RadialGrid",
+    "Rodas4",
+    "Rodas5P",
     "Scales",
     "Scene",
     "SimulationResult",
@@ -78,6 +59,7 @@ __all__ = [
     "default_solver",
     "discretise",
     "dry_contact",
+    "ehl_jacobian",
     "elastic_kernel",
     "enable_compilation_cache",
     "fd_step",
@@ -104,3 +86,120 @@ __all__ = [
     "value_and_grad_dimensionless",
     "vector_field",
 ]
+
+# Public name -> (module, attribute), imported on first use (PEP 562), so that importing
+# ehl_jax.cli (ehl-jax --help) does not import JAX; static tools read the TYPE_CHECKING block.
+_LAZY = {
+    "dry_contact": ("", "_dry_contact"),
+    "resolution": ("", "_resolution"),
+    "scenes": ("", "_scenes"),
+    "QuasiStaticWarning": ("_checks", "QuasiStaticWarning"),
+    "enable_compilation_cache": ("_cache", "enable_compilation_cache"),
+    "GridConfig": ("_discretise", "GridConfig"),
+    "discretise": ("_discretise", "discretise"),
+    "Discretisation": ("_dynamics", "Discretisation"),
+    "Forcing": ("_dynamics", "Forcing"),
+    "profile_forcing": ("_dynamics", "profile_forcing"),
+    "vector_field": ("_dynamics", "vector_field"),
+    "GradientCheck": ("_finite_differences", "GradientCheck"),
+    "central_difference": ("_finite_differences", "central_difference"),
+    "check_gradient": ("_finite_differences", "check_gradient"),
+    "fd_step": ("_finite_differences", "fd_step"),
+    "OBJECTIVES": ("_gradients", "OBJECTIVES"),
+    "DimensionlessScene": ("_gradients", "DimensionlessScene"),
+    "GradientResult": ("_gradients", "GradientResult"),
+    "value_and_grad": ("_gradients", "value_and_grad"),
+    "value_and_grad_dimensionless": ("_gradients", "value_and_grad_dimensionless"),
+    "RadialGrid": ("_grid", "RadialGrid"),
+    "clustered_grid": ("_grid", "clustered_grid"),
+    "uniform_grid": ("_grid", "uniform_grid"),
+    "ElasticKernel": ("_kernel", "ElasticKernel"),
+    "elastic_kernel": ("_kernel", "elastic_kernel"),
+    "Observables": ("_observables", "Observables"),
+    "observe": ("_observables", "observe"),
+    "AbstractProfile": ("_profiles", "AbstractProfile"),
+    "PowerLaw": ("_profiles", "PowerLaw"),
+    "TabulatedProfile": ("_profiles", "TabulatedProfile"),
+    "TwoPower": ("_profiles", "TwoPower"),
+    "normalised_k": ("_profiles", "normalised_k"),
+    "DryImpact": ("_resolution", "DryImpact"),
+    "auto_resolution": ("_resolution", "auto_resolution"),
+    "resolve": ("_resolution", "resolve"),
+    "GapGuard": ("_jacobian", "GapGuard"),
+    "ehl_jacobian": ("_jacobian", "ehl_jacobian"),
+    "SimulationResult": ("_results", "SimulationResult"),
+    "TimeSeries": ("_results", "TimeSeries"),
+    "AbstractRosenbrock": ("_rosenbrock", "AbstractRosenbrock"),
+    "Rodas4": ("_rosenbrock", "Rodas4"),
+    "Rodas5P": ("_rosenbrock", "Rodas5P"),
+    "Scales": ("_scales", "Scales"),
+    "Scene": ("_scales", "Scene"),
+    "quasi_static_phi": ("_scales", "quasi_static_phi"),
+    "scales": ("_scales", "scales"),
+    "simulate": ("_simulate", "simulate"),
+    "simulate_dimensionless": ("_simulate", "simulate_dimensionless"),
+    "solver_from_name": ("_simulate", "solver_from_name"),
+    "Smoothing": ("_smooth", "Smoothing"),
+    "smooth_bubble_volume": ("_smooth", "smooth_bubble_volume"),
+    "smooth_contact_area": ("_smooth", "smooth_contact_area"),
+    "SolverConfig": ("_solve", "SolverConfig"),
+    "Trajectory": ("_solve", "Trajectory"),
+    "default_solver": ("_solve", "default_solver"),
+    "power_law_forcing": ("_solve", "power_law_forcing"),
+    "solve": ("_solve", "solve"),
+    "solve_compiled": ("_solve", "solve_compiled"),
+    "traced_config": ("_solve", "traced_config"),
+    "Status": ("_status", "Status"),
+    "SweepResult": ("_sweep", "SweepResult"),
+    "sweep": ("_sweep", "sweep"),
+}
+
+
+def __getattr__(name):
+    try:
+        module, attr = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    import importlib
+
+    value = importlib.import_module(f".{module or attr}", __name__)
+    if module:
+        value = getattr(value, attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
+
+if TYPE_CHECKING:
+    from . import _dry_contact as dry_contact  # noqa: E402
+    from . import _resolution as resolution  # noqa: E402
+    from . import _scenes as scenes  # noqa: E402
+    from ._checks import QuasiStaticWarning  # noqa: E402
+    from ._cache import enable_compilation_cache  # noqa: E402
+    from ._discretise import GridConfig, discretise  # noqa: E402
+    from ._dynamics import Discretisation, Forcing, profile_forcing, vector_field  # noqa: E402
+    from ._finite_differences import GradientCheck, central_difference, check_gradient, fd_step  # noqa: E402
+    from ._gradients import (  # noqa: E402
+        OBJECTIVES,
+        DimensionlessScene,
+        GradientResult,
+        value_and_grad,
+        value_and_grad_dimensionless,
+    )
+    from ._grid import RadialGrid, clustered_grid, uniform_grid  # noqa: E402
+    from ._kernel import ElasticKernel, elastic_kernel  # noqa: E402
+    from ._observables import Observables, observe  # noqa: E402
+    from ._profiles import AbstractProfile, PowerLaw, TabulatedProfile, TwoPower, normalised_k  # noqa: E402
+    from ._resolution import DryImpact, auto_resolution, resolve  # noqa: E402
+    from ._jacobian import GapGuard, ehl_jacobian  # noqa: E402
+    from ._results import SimulationResult, TimeSeries  # noqa: E402
+    from ._rosenbrock import AbstractRosenbrock, Rodas4, Rodas5P  # noqa: E402
+    from ._scales import Scales, Scene, quasi_static_phi, scales  # noqa: E402
+    from ._simulate import simulate, simulate_dimensionless, solver_from_name  # noqa: E402
+    from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area  # noqa: E402
+    from ._solve import SolverConfig, Trajectory, default_solver, power_law_forcing, solve, solve_compiled, traced_config  # noqa: E402
+    from ._status import Status  # noqa: E402
+    from ._sweep import SweepResult, sweep  # noqa: E402

@@ -78,6 +78,9 @@ class SimulationResult(eqx.Module):
 _FAILED_NAN = ("bubble_volume", "bubble_volume_smooth", "dimple_depth", "bubble_volume_physical",
                "bubble_volume_smooth_physical")
 
+# the result's end-state scalars that are the observables record's own (copied from it)
+_FROM_OBSERVABLES = ("bubble_volume", "dimple_depth", "r_rim", "h_min", "h_center", "p_max", "r_p_max", "u_center")
+
 # the scalar fields of a result, in their order (result.json and the tables read them)
 SCALAR_FIELDS = tuple(
     name for name, kind in SimulationResult.__annotations__.items() if kind in ("str", "float", "int")
@@ -155,14 +158,7 @@ def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation
         position=float(state.position),
         velocity=float(state.velocity),
         series=series,
-        bubble_volume=obs.bubble_volume if ok else nan,
-        dimple_depth=obs.dimple_depth if ok else nan,
-        r_rim=obs.r_rim,
-        h_min=obs.h_min,
-        h_center=obs.h_center,
-        p_max=obs.p_max,
-        r_p_max=obs.r_p_max,
-        u_center=obs.u_center,
+        **{name: getattr(obs, name) for name in _FROM_OBSERVABLES},  # NaN volumes for a failed run
         energy_error=energy_error,
         steps_accepted=int(trajectory.steps_accepted),
         steps_rejected=int(trajectory.steps_rejected),

@@ -9,7 +9,9 @@ import diffrax as dfx
 from ._checks import PHI_LIMIT, QuasiStaticWarning, check_config, check_exponent, check_positive
 from ._discretise import GridConfig, discretise
 from ._dynamics import Discretisation, profile_forcing
+from ._jacobian import GapGuard, ehl_jacobian
 from ._profiles import as_profile
+from ._rosenbrock import Rodas4, Rodas5P
 from ._results import SimulationResult, build_result
 from ._scales import Scene, quasi_static_phi, scales
 from ._solve import SolverConfig, default_solver, relaxed_chord, solve
@@ -28,11 +30,14 @@ SOLVER_NAMES = {
     "kvaerno3": lambda: dfx.Kvaerno3(root_finder=relaxed_chord()),
     # the relaxed chord test makes first-order steps diverge: keep diffrax's default here
     "implicit_euler": dfx.ImplicitEuler,
+    # linearly implicit, one LU a step, with the analytic Jacobian and the gap guard (safe at rtol <= 1e-4)
+    "rodas4": lambda: Rodas4(jacobian=ehl_jacobian, step_guard=GapGuard()),
+    "rodas5p": lambda: Rodas5P(jacobian=ehl_jacobian, step_guard=GapGuard()),
 }
 
 
 def solver_from_name(name: str) -> dfx.AbstractSolver:
-    """'kvaerno5' (default), 'kvaerno3' or 'implicit_euler'."""
+    """'kvaerno5' (default), 'kvaerno3', 'implicit_euler', 'rodas4' or 'rodas5p'."""
     try:
         return SOLVER_NAMES[name]()
     except KeyError:

@@ -100,22 +100,11 @@ class SweepResult(eqx.Module):
         return [_row(result) for result in self.results]
 
 
+_RENAMED = {"St": "stokes", "steps": "steps_accepted"}  # table column -> SimulationResult field
+
+
 def _row(result: SimulationResult) -> dict:
-    return {
-        "n": result.n,
-        "St": result.stokes,
-        "status": result.status,
-        "ok": result.ok,
-        "message": result.message,
-        "t_end": result.t_end,
-        "bubble_volume": result.bubble_volume,
-        "dimple_depth": result.dimple_depth,
-        "h_min": result.h_min,
-        "r_rim": result.r_rim,
-        "u_center": result.u_center,
-        "steps": result.steps_accepted,
-        "steps_rejected": result.steps_rejected,
-    }
+    return {column: getattr(result, _RENAMED.get(column, column)) for column in TABLE_FIELDS}
 
 
 def _values(name: str, values) -> list[float]:

@@ -9,14 +9,9 @@ Design spaces (design.py), objectives (objectives.py, minimised), the loop (loop
 command line ``ehl-optimize`` (cli.py).
 """
 
-import ehl_jax  # noqa: F401  (float64, BLAS threads)
+import ehl_jax  # noqa: F401  (float64, BLAS threads; light: its names load on use)
+from typing import TYPE_CHECKING
 
-from .design import PowerLawDesign, normalised_k
-from .design import AbstractDesign
-from .family import TwoPowerDesign, value_and_grad_family
-from .loop import History, make_optimizer, numerics, resume, run
-from .objectives import Evaluation, Objective, bubble, combined, contact, from_name
-from .scene import default_scene, soft_scene
 
 __all__ = [
     "Evaluation",
@@ -38,3 +33,50 @@ __all__ = [
     "run",
     "soft_scene",
 ]
+
+# imported on first use (PEP 562): ehl-optimize --help needs no JAX
+_LAZY = {
+    "PowerLawDesign": ("design", "PowerLawDesign"),
+    "normalised_k": ("design", "normalised_k"),
+    "AbstractDesign": ("design", "AbstractDesign"),
+    "TwoPowerDesign": ("family", "TwoPowerDesign"),
+    "value_and_grad_family": ("family", "value_and_grad_family"),
+    "History": ("loop", "History"),
+    "make_optimizer": ("loop", "make_optimizer"),
+    "numerics": ("loop", "numerics"),
+    "resume": ("loop", "resume"),
+    "run": ("loop", "run"),
+    "Evaluation": ("objectives", "Evaluation"),
+    "Objective": ("objectives", "Objective"),
+    "bubble": ("objectives", "bubble"),
+    "combined": ("objectives", "combined"),
+    "contact": ("objectives", "contact"),
+    "from_name": ("objectives", "from_name"),
+    "default_scene": ("scene", "default_scene"),
+    "soft_scene": ("scene", "soft_scene"),
+}
+
+
+def __getattr__(name):
+    try:
+        module, attr = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
+
+if TYPE_CHECKING:
+    from .design import PowerLawDesign, normalised_k
+    from .design import AbstractDesign
+    from .family import TwoPowerDesign, value_and_grad_family
+    from .loop import History, make_optimizer, numerics, resume, run
+    from .objectives import Evaluation, Objective, bubble, combined, contact, from_name
+    from .scene import default_scene, soft_scene

@@ -37,7 +37,7 @@ import optax
 import ehl_jax
 from ehl_jax.io import config_from_settings, config_to_settings, grid_from_dict, grid_to_dict, scene_from_settings
 from ehl_jax.io import scene_to_settings, versions
-from ehl_jax.io._files import _jsonable
+from ehl_jax.io import jsonable as _jsonable
 
 from .design import AbstractDesign, design_from_dict
 from .objectives import Objective

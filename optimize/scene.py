@@ -1,4 +1,4 @@
-"""Default scenes of the design loop (defined in ehl_jax._scenes): the soft elastomer hemisphere
+"""Default scenes of the design loop (defined in ehl_jax.scenes): the soft elastomer hemisphere
 in air (the CLI's defaults) and the paper's soft comparison at c/V0."""
 
 from ehl_jax import scenes

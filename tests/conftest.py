@@ -3,6 +3,8 @@ import os
 # One BLAS thread: the bundled OpenBLAS's 2-thread default stalls on a loaded 2-core machine.
 # Set OPENBLAS_NUM_THREADS before running pytest to change it.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# the CLIs' persistent compilation cache stays out of the user's home during tests
+os.environ.setdefault("EHL_JAX_CACHE_DIR", "off")
 
 import jax  # noqa: E402
 

@@ -15,9 +15,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Layer of each module (lower numbers below); a module may import its own layer or lower ones.
 LAYERS = {
-    0: ("ehl_jax._types", "ehl_jax._status", "ehl_jax._checks"),
-    1: ("ehl_jax._grid", "ehl_jax._kernel", "ehl_jax._reynolds", "ehl_jax._dry_contact", "ehl_jax._profiles"),
-    2: ("ehl_jax._scales", "ehl_jax._scenes", "ehl_jax._dynamics", "ehl_jax._discretise"),
+    0: ("ehl_jax._types", "ehl_jax._status", "ehl_jax._checks", "ehl_jax._cache"),
+    1: ("ehl_jax._rosenbrock", "ehl_jax._grid", "ehl_jax._kernel", "ehl_jax._reynolds", "ehl_jax._dry_contact", "ehl_jax._profiles"),
+    2: ("ehl_jax._scales", "ehl_jax._scenes", "ehl_jax._dynamics", "ehl_jax._discretise", "ehl_jax._jacobian"),
     3: ("ehl_jax._solve", "ehl_jax._smooth", "ehl_jax._observables"),
     4: ("ehl_jax._results",),
     5: ("ehl_jax._simulate",),
@@ -35,7 +35,8 @@ def _layer(module: str) -> int | None:
     best = None
     for layer, prefixes in LAYERS.items():
         for prefix in prefixes:
-            if module == prefix or module.startswith(prefix + "."):
+            # the bare package name is its __init__ only: every core module must be listed
+            if module == prefix or (prefix != "ehl_jax" and module.startswith(prefix + ".")):
                 if best is None or len(prefix) > best[1]:
                     best = (layer, len(prefix))
     return None if best is None else best[0]

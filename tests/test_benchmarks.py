@@ -26,6 +26,7 @@ SCRIPTS = {
     "family_scan": "family_scan.json",
     "auto_resolution": "auto_resolution.json",
     "jacobian": "jacobian.json",
+    "rosenbrock": "rosenbrock.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options

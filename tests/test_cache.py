@@ -97,9 +97,13 @@ def test_corrupt_cache_recompiles_with_one_warning(cold, tmp_path):
 
 
 def test_unusable_cache_folder_warns_once(tmp_path):
+    """A cache path that is a file: one warning, and the command goes on (here to its own check
+    of --grid, which fails fast after the cache was set up)."""
     not_a_folder = tmp_path / "file"
     not_a_folder.write_text("x")
-    proc = _simulate(not_a_folder, tmp_path / "out")
+    proc = subprocess.run([sys.executable, *RUN[:-1], "8", "--out", str(tmp_path / "out")], env=_env(not_a_folder),
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 2 and "--grid 8" in proc.stderr, proc.stderr
     assert proc.stderr.count(WARNING) == 1, proc.stderr
 
 

@@ -35,7 +35,7 @@ __all__ = ["main", "build_parser"]
 # Literal copies of the library's names, so that the parser needs no JAX import; a test checks
 # that they equal ehl_jax._simulate.SOLVER_NAMES, ehl_jax._gradients.OBJECTIVES, SCENE_FIELDS,
 # DIMENSIONLESS_FIELDS and ehl_jax._checks.PHI_LIMIT.
-SOLVER_NAMES = ("kvaerno5", "kvaerno3", "implicit_euler")
+SOLVER_NAMES = ("kvaerno5", "kvaerno3", "implicit_euler", "rodas4", "rodas5p")
 OBJECTIVES = (
     "bubble_volume",
     "bubble_volume_exact",

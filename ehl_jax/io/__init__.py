@@ -1,5 +1,6 @@
 """Files of runs: result.json and result.npz, gradient.json, settings, and the figures."""
 
+from ._files import _jsonable as jsonable
 from ._files import (
     SCALAR_FIELDS,
     config_to_dict,
@@ -30,6 +31,7 @@ __all__ = [
     "config_to_settings",
     "grid_from_dict",
     "grid_to_dict",
+    "jsonable",
     "plot_summary",
     "profile_from_dict",
     "read_profile_csv",

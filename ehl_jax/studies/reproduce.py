@@ -32,7 +32,7 @@ from .. import _dry_contact as dry_contact
 from .._simulate import QuasiStaticWarning, simulate, simulate_dimensionless
 from .baseline import BaselineConfig, baseline_model, simulate_baseline
 from .._discretise import GridConfig
-from .._results import SimulationResult
+from .._results import SCALAR_FIELDS, SimulationResult
 from .._scales import quasi_static_phi, scales
 from .._scenes import soft_scene
 from .._solve import SolverConfig
@@ -143,19 +143,7 @@ def shape_summary(result: SimulationResult) -> dict:
     _, max_rel, l2_rel = dry_contact.compare_with_dry_contact(result)
     s = result.series
     return {
-        "n": result.n,
-        "stokes": result.stokes,
-        "status": result.status,
-        "t_end": result.t_end,
-        "t_end_shifted": result.t_end_shifted,
-        "bubble_volume": result.bubble_volume,
-        "dimple_depth": result.dimple_depth,
-        "h_min": result.h_min,
-        "r_rim": result.r_rim,
-        "u_center": result.u_center,
-        "p_max": result.p_max,
-        "r_p_max": result.r_p_max,
-        "energy_error": result.energy_error,
+        **{name: getattr(result, name) for name in SCALAR_FIELDS if name != "message"},
         "dry_delta_max": float(dry_contact.delta_max(result.n)),
         "dcm_l2_median": float(np.median(l2_rel)) if l2_rel.size else math.nan,
         "dcm_l2_max": float(np.max(l2_rel)) if l2_rel.size else math.nan,
