@@ -44,7 +44,11 @@ def _load(name):
         sys.path.remove(str(BENCHMARKS))
 
 
-@pytest.mark.parametrize("name", sorted(SCRIPTS))
+# quick presets over about a minute on the 2-core machine: in the slow run (pytest -m slow)
+SLOW = {"rosenbrock"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SCRIPTS)])
 def test_quick_preset_writes_json(name, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     module = _load(name)

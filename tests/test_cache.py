@@ -1,7 +1,7 @@
 """The persistent compilation cache of the command lines (ehl_jax/_cache.py) and their fast start.
 
 The CLI runs are subprocesses (a fresh process is the point), each with its own cache folder
-under tmp_path; the in-process tests restore JAX's cache state afterwards.
+under tmp_path; the file cache's own checks run in a fresh process too.
 """
 
 from __future__ import annotations
@@ -123,55 +123,48 @@ def test_read_only_cache_folder_reads_and_does_not_write(cold, tmp_path):
     _assert_same(cold[1], tmp_path / "out")
 
 
-# ---- in-process: the file cache itself (JAX's global cache state restored afterwards)
+# ---- the file cache itself, in a fresh process: JAX memoises whether a persistent cache is in
+# use, so turning one on inside the test process would leave it on for every later test
 
+_FILE_CACHE_CHECKS = """
+import os, sys, warnings
+from pathlib import Path
+from unittest import mock
+import numpy as np
+import jax, jax.numpy as jnp
+import ehl_jax
+from ehl_jax import _cache
 
-@pytest.fixture
-def jax_cache():
-    import jax
-    from jax._src import compilation_cache as cc
-
-    names = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
-             "jax_persistent_cache_min_entry_size_bytes", "jax_persistent_cache_enable_xla_caches")
-    saved = {name: getattr(jax.config, name) for name in names}
-    state = (cc._cache, cc._cache_initialized)
-    _cache._Warn.done = False
-    yield _cache._state
-    cc._cache, cc._cache_initialized = state
-    for name, value in saved.items():
-        jax.config.update(name, value)
-    _cache._Warn.done = False
-
-
-def _compile_fresh(k: int = 3):
-    """Trace anew (a new function object) a program whose HLO is always the same."""
-    import jax
-    import jax.numpy as jnp
-
+def fresh(k=3):
     return float(jax.jit(lambda x: jnp.sin(x) * k + 1.0)(jnp.float64(0.5)))
 
-
-def test_file_cache_hits_survives_corruption_and_read_only(jax_cache, tmp_path, monkeypatch):
-    folder = ehl_jax.enable_compilation_cache(tmp_path / "c")
-    assert folder == (tmp_path / "c").absolute()
-    value = _compile_fresh()
-    cache = jax_cache["cache"]
-    assert cache.writes >= 1 and len(_entries(folder)) == cache.writes
-    _compile_fresh()
-    assert cache.hits >= 1
-    for entry in folder.glob("*.xla"):
-        entry.write_bytes(b"EHLJAXC1" + b"\0" * 40)
-    with pytest.warns(_cache.CacheWarning, match="corrupt entry") as record:
-        assert _compile_fresh() == value
-        assert _compile_fresh() == value
-    assert len(record) == 1
-    # read-only: reads, never writes, no warning
-    monkeypatch.setattr(_cache.os, "access", lambda path, mode: not mode & os.W_OK)
+folder = ehl_jax.enable_compilation_cache(Path(sys.argv[1]))
+assert folder == Path(sys.argv[1]).absolute()
+value = fresh()
+cache = _cache._state["cache"]
+assert cache.writes >= 1 and len(list(folder.glob("*.xla"))) == cache.writes
+fresh()
+assert cache.hits >= 1
+for entry in folder.glob("*.xla"):
+    entry.write_bytes(b"EHLJAXC1" + b"\\0" * 40)
+with warnings.catch_warnings(record=True) as record:
+    warnings.simplefilter("always")
+    assert fresh() == value and fresh() == value
+assert len([w for w in record if "corrupt entry" in str(w.message)]) == 1, record
+with mock.patch.object(_cache.os, "access", lambda path, mode: not mode & os.W_OK):
     ehl_jax.enable_compilation_cache(folder)
     before = {p: p.read_bytes() for p in folder.glob("*.xla")}
-    assert _compile_fresh() == value and jax_cache["cache"].hits == 1
-    assert _compile_fresh(k=5) == pytest.approx(np.sin(0.5) * 5 + 1.0)  # a miss, not written
+    assert fresh() == value and _cache._state["cache"].hits == 1
+    assert abs(fresh(k=5) - (np.sin(0.5) * 5 + 1.0)) < 1e-15  # a miss, not written
     assert {p: p.read_bytes() for p in folder.glob("*.xla")} == before
+print("ok")
+"""
+
+
+def test_file_cache_hits_survives_corruption_and_read_only(tmp_path):
+    proc = subprocess.run([sys.executable, "-c", _FILE_CACHE_CHECKS, str(tmp_path / "c")], env=_env("off"),
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stdout + proc.stderr
 
 
 def test_cache_folder_from_environment(monkeypatch, tmp_path):

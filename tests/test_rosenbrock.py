@@ -115,6 +115,7 @@ def test_gap_guard_prevents_false_contact(model48):
     assert guarded.status == "rebound"
 
 
+@pytest.mark.slow  # 37 s: rtol 1e-8 runs for the central differences
 def test_gradient_forward_reverse_and_fd(model48):
     """d t_end / d n through Rodas5P with the analytic Jacobian: ForwardMode and
     RecursiveCheckpointAdjoint agree to 1e-6, and both match a central difference to 1e-4."""
