@@ -17,6 +17,7 @@ failed run gives NaN value and gradient with its status beside them.
 from __future__ import annotations
 
 import dataclasses
+import operator
 from collections.abc import Callable, Sequence
 
 import diffrax as dfx
@@ -56,6 +57,11 @@ OBJECTIVES: dict[str, str] = {
 }
 
 
+# one reader object per name, built once: the jitted gradient takes the objective as a static
+# argument, so a new function object per call would recompile every call
+_READERS = {name: operator.attrgetter(field) for name, field in OBJECTIVES.items()}
+
+
 class DimensionlessScene(eqx.Module):
     """The dimensionless problem: a profile in the solver's units (``PowerLaw``) at Stokes number St."""
 
@@ -82,10 +88,9 @@ def objective_function(objective) -> Callable[[Observables], jax.Array]:
     if callable(objective):
         return objective
     try:
-        field = OBJECTIVES[objective]
+        return _READERS[objective]
     except (KeyError, TypeError):
         raise ValueError(f"objective={objective!r}: allowed are {', '.join(OBJECTIVES)} or a callable") from None
-    return lambda observables: getattr(observables, field)
 
 
 def parameter_path(scene, name: str) -> tuple[str, ...]:

@@ -158,3 +158,11 @@ def test_cli_profile_excludes_the_power_law_flags(tmp_path, capsys):
     csv = _sphere_csv(tmp_path / "sphere.csv")
     code, _ = run_cli(["simulate", "--profile", str(csv), "--k", "1e-2", *FLAGS, "--out", str(tmp_path / "r")])
     assert code == 2 and "--profile and --k" in capsys.readouterr().err
+
+
+def test_named_objective_is_one_object_so_the_gradient_compiles_once():
+    """The jitted gradient takes the objective as a static argument: a name must map to the same
+    function object on every call, or each call would recompile (measured: 10 s a call at 32 cells)."""
+    from ehl_jax._gradients import objective_function
+
+    assert objective_function("t_end") is objective_function("t_end")
