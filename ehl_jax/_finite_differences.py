@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 import equinox as eqx
 import jax.numpy as jnp
 
-from ._gradients import GradientResult, _as_arrays, _check_wrt, _get, scene_model, value_and_grad
+from ._gradients import GradientResult, _as_arrays, _check_wrt, _get, objective_value, scene_model, value_and_grad
 from ._smooth import Smoothing
 
 __all__ = ["fd_step", "central_difference", "GradientCheck", "check_gradient", "relative_difference"]
@@ -83,16 +83,16 @@ def check_gradient(
         x = float(_get(scene, path))
         h = fd_step(x, relative_step)
 
-        def value(v, path=path, name=name):
+        def value(v, path=path):
             nonlocal count
             count += 1
             t0 = time.perf_counter()
             shifted = eqx.tree_at(lambda s: _get(s, path), scene, jnp.asarray(v, dtype=jnp.float64))
-            out = value_and_grad(objective, shifted, (name,), **kwargs)
+            out, status = objective_value(objective, shifted, **kwargs)  # a forward run: no derivative
             if progress is not None:
-                progress(f"  fd {count}/{total}: {name} = {x:.6g} {'+' if v > x else '-'} {h:.3g}: {out.status}, "
-                         f"value {out.value:.10g} ({time.perf_counter() - t0:.2f} s)")
-            return out.value
+                progress(f"  fd {count}/{total}: {name} = {x:.6g} {'+' if v > x else '-'} {h:.3g}: {status.name}, "
+                         f"value {out:.10g} ({time.perf_counter() - t0:.2f} s)")
+            return out
 
         steps[name] = h
         fd[name] = central_difference(value, x, h)

@@ -242,12 +242,17 @@ def value_and_grad(
     OBJECTIVES (e.g. "bubble_volume_physical", "contact_area_physical") or a callable
     Observables -> scalar. wrt: names of scene fields ("approach_speed", "mass", "e_star",
     "viscosity") or of profile parameters ("n", "k" of a PowerLaw; "n1", "n2", "s", "radius"
-    of a TwoPower; "z" of a table), or dotted paths ("profile.n"). config: its ``adjoint``
+    of a TwoPower), or dotted paths ("profile.n"). config: its ``adjoint``
     sets the AD mode (default: ``ForwardMode``). contact_threshold: gap [m] (physical; default
     1e-3 H) or [H] (dimensionless) below which the smooth contact area counts. model: a
     prebuilt discretisation, to keep the grid fixed across calls (finite differences, sweeps).
     The scene's numbers become float64 arrays, so new values reuse the compiled program.
     """
+    model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
+    return _differentiable(objective, scene, wrt, model, config, smoothing, threshold)
+
+
+def _model_and_threshold(scene, grid, model, contact_threshold):
     if model is None:
         model = scene_model(scene, grid)
     elif isinstance(scene, Scene):
@@ -255,7 +260,24 @@ def value_and_grad(
     threshold = None if contact_threshold is None else jnp.asarray(contact_threshold, dtype=jnp.float64)
     if threshold is None and not isinstance(scene, Scene):
         threshold = jnp.asarray(DEFAULT_CONTACT_THRESHOLD)
-    return _differentiable(objective, scene, wrt, model, config, smoothing, threshold)
+    return model, threshold
+
+
+@eqx.filter_jit
+def _value(objective, scene, model, config, smoothing, threshold):
+    return _evaluate(objective, scene, model, config, smoothing, threshold)
+
+
+def objective_value(objective, scene, *, config: SolverConfig | None = None, grid: GridConfig | None = None,
+                    model: Discretisation | None = None, smoothing: Smoothing = Smoothing(),
+                    contact_threshold: float | None = None) -> tuple[float, Status]:
+    """(value, status) of the objective of ``value_and_grad`` without its derivative (a forward
+    run: what the central differences of ``check_gradient`` evaluate); NaN for a failed run."""
+    model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
+    value, status = _value(objective_function(objective), _as_arrays(scene), model, gradient_config(config),
+                           smoothing, threshold)
+    status = Status(int(status))
+    return (float(value) if status.ok else float("nan")), status
 
 
 def value_and_grad_dimensionless(
