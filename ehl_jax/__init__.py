@@ -44,6 +44,9 @@ __all__ = [
     "Scales",
     "Scene",
     "SimulationResult",
+    "BounceResult",
+    "BounceSeries",
+    "BounceStop",
     "Smoothing",
     "SolverConfig",
     "Status",
@@ -73,6 +76,7 @@ __all__ = [
     "scales",
     "scenes",
     "simulate",
+    "bounce_stop",
     "simulate_dimensionless",
     "smooth_bubble_volume",
     "smooth_contact_area",
@@ -129,6 +133,10 @@ _LAZY = {
     "ehl_jacobian": ("_jacobian", "ehl_jacobian"),
     "SimulationResult": ("_results", "SimulationResult"),
     "TimeSeries": ("_results", "TimeSeries"),
+    "BounceResult": ("_results", "BounceResult"),
+    "BounceSeries": ("_results", "BounceSeries"),
+    "BounceStop": ("_bounce", "BounceStop"),
+    "bounce_stop": ("_simulate", "bounce_stop"),
     "AbstractRosenbrock": ("_rosenbrock", "AbstractRosenbrock"),
     "Rodas4": ("_rosenbrock", "Rodas4"),
     "Rodas5P": ("_rosenbrock", "Rodas5P"),
@@ -195,10 +203,11 @@ if TYPE_CHECKING:
     from ._profiles import AbstractProfile, PowerLaw, TabulatedProfile, TwoPower, normalised_k  # noqa: E402
     from ._resolution import DryImpact, auto_resolution, resolve  # noqa: E402
     from ._jacobian import GapGuard, ehl_jacobian  # noqa: E402
-    from ._results import SimulationResult, TimeSeries  # noqa: E402
+    from ._bounce import BounceStop  # noqa: E402
+    from ._results import BounceResult, BounceSeries, SimulationResult, TimeSeries  # noqa: E402
     from ._rosenbrock import AbstractRosenbrock, Rodas4, Rodas5P  # noqa: E402
     from ._scales import Scales, Scene, quasi_static_phi, scales  # noqa: E402
-    from ._simulate import simulate, simulate_dimensionless, solver_from_name  # noqa: E402
+    from ._simulate import bounce_stop, simulate, simulate_dimensionless, solver_from_name  # noqa: E402
     from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area  # noqa: E402
     from ._solve import SolverConfig, Trajectory, default_solver, power_law_forcing, solve, solve_compiled, traced_config  # noqa: E402
     from ._status import Status  # noqa: E402

@@ -95,6 +95,8 @@ class Observables(eqx.Module):
     bubble_volume_physical: Scalar
     bubble_volume_smooth_physical: Scalar
     contact_area_physical: Scalar
+    # the bounce's observables (a BounceObservables) when the run went on past rebound
+    bounce: eqx.Module | None = None
 
 
 def observe(trajectory, forcing: Forcing, model: Discretisation, scales=None, smoothing: Smoothing = Smoothing(),

@@ -7,13 +7,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._bounce import BounceTrajectory, bounce_observables
 from ._dynamics import Discretisation, Forcing, gap, pressure, split_state
 from ._observables import Observables, elastic_energy, force, kinetic_energy, observe, total_energy
 from ._scales import Scales
 from ._solve import Trajectory, solver_message
-from ._status import Status
+from ._status import BOUNCE_SUCCESSES, Status
 
-__all__ = ["TimeSeries", "SimulationResult", "build_result", "SCALAR_FIELDS"]
+__all__ = ["TimeSeries", "SimulationResult", "build_result", "SCALAR_FIELDS", "BounceSeries", "BounceResult",
+           "build_bounce", "BOUNCE_FIELDS"]
 
 
 class TimeSeries(eqx.Module):
@@ -31,6 +33,60 @@ class TimeSeries(eqx.Module):
     dissipated: np.ndarray
     pressure: np.ndarray  # (times, cells)
     gap: np.ndarray  # (times, cells)
+
+
+class BounceSeries(eqx.Module):
+    """D, V and the energies at every accepted step of the approach and the bounce."""
+
+    times: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    kinetic: np.ndarray
+    elastic: np.ndarray
+    dissipated: np.ndarray
+
+
+class BounceResult(eqx.Module):
+    """The bounce after rebound onset (docs/model.md section 19); dimensionless unless the name
+    says physical (Pa).
+
+    status: 'separated' (e = V / V0 at D = D(0)), 'captured' (V fell back through 0: e = 0),
+    'stopped' (at the requested time or gap: e = V / V0 there); any other status is a failure
+    and its numbers are NaN. The fields are those of ``BounceObservables``.
+    """
+
+    status: str = eqx.field(static=True)
+    message: str = eqx.field(static=True)
+    restitution: float
+    velocity_end: float
+    peak_velocity: float
+    t_peak: float
+    contact_time: float
+    t_contact_start: float
+    t_contact_end: float
+    min_pressure: float
+    energy_approach: float
+    energy_contact: float
+    energy_tail: float
+    kinetic_end: float
+    elastic_end: float
+    energy_error: float
+    t_end: float
+    stop_gap: float
+    steps_accepted: int
+    steps_rejected: int
+    series: BounceSeries
+    min_pressure_physical: float | None = None
+
+    @property
+    def ok(self) -> bool:
+        return Status[self.status] in BOUNCE_SUCCESSES
+
+
+# the bounce's scalar fields, in their order (result.json reads them)
+BOUNCE_FIELDS = tuple(
+    name for name, kind in BounceResult.__annotations__.items() if kind in ("str", "float", "int")
+)
 
 
 class SimulationResult(eqx.Module):
@@ -68,6 +124,7 @@ class SimulationResult(eqx.Module):
     scales: Scales | None = None
     bubble_volume_physical: float | None = None
     observables: Observables | None = None
+    bounce: BounceResult | None = None
 
     @property
     def ok(self) -> bool:
@@ -165,4 +222,60 @@ def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation
         scales=scales,
         bubble_volume_physical=physical if ok else None,
         observables=obs,
+    )
+
+
+_BOUNCE_MESSAGES = {
+    Status.max_time: "t_max reached before the body separated or was captured; raise SolverConfig.t_max "
+                     "(or the stop time came before rebound onset)",
+    Status.contact: "the gap closed (contact) before the body could leave the film: the film model has no "
+                    "solid contact to bounce from",
+    Status.max_steps: "max_steps reached in the bounce; raise SolverConfig.max_steps",
+}
+
+
+def _bounce_series(trajectory: BounceTrajectory, model: Discretisation) -> BounceSeries:
+    times = np.concatenate([np.asarray(trajectory.approach_step_times), np.asarray(trajectory.step_times)])
+    states = np.concatenate([np.asarray(trajectory.approach_step_states), np.asarray(trajectory.step_states)])
+    keep = np.isfinite(times) & np.all(np.isfinite(states), axis=1)
+    times, states = times[keep], states[keep]
+    u = states[:, :-3]
+    p = u @ np.asarray(model.kernel.inverse).T
+    weights = np.asarray(model.grid.weights)
+    return BounceSeries(
+        times=times,
+        position=states[:, -3],
+        velocity=states[:, -2],
+        kinetic=0.5 * states[:, -2] ** 2,
+        elastic=2.0 * np.sum(weights * p * u, axis=1),
+        dissipated=states[:, -1],
+    )
+
+
+def build_bounce(trajectory: BounceTrajectory, forcing: Forcing, model: Discretisation,
+                 scales: Scales | None = None) -> BounceResult:
+    """Assemble the bounce's record (numpy) from a raw bounce trajectory."""
+    status = Status(int(trajectory.status))
+    values = jax.tree_util.tree_map(float, bounce_observables(trajectory, forcing, model))
+    fields = {name: getattr(values, name) for name in values.__dataclass_fields__}
+    ok = status in BOUNCE_SUCCESSES
+    if not ok:
+        fields = {name: float("nan") for name in fields}
+    message = _BOUNCE_MESSAGES.get(status, status.message)
+    if status is Status.failed:
+        message += f"; diffrax: {solver_message(trajectory.solver_result)}"
+    if Status(int(trajectory.approach.status)) is not Status.rebound:
+        message = f"the approach ended in {Status(int(trajectory.approach.status)).name}: {message}"
+    physical = None
+    if scales is not None and ok:
+        physical = fields["min_pressure"] * float(scales.pressure)
+    return BounceResult(
+        status=status.name,
+        message=message,
+        **fields,
+        stop_gap=float(trajectory.stop_gap),
+        steps_accepted=int(trajectory.steps_accepted),
+        steps_rejected=int(trajectory.steps_rejected),
+        series=_bounce_series(trajectory, model),
+        min_pressure_physical=physical,
     )

@@ -6,13 +6,16 @@ import warnings
 
 import diffrax as dfx
 
-from ._checks import PHI_LIMIT, QuasiStaticWarning, check_config, check_exponent, check_positive
+import dataclasses
+
+from ._bounce import BounceStop, solve_bounce
+from ._checks import PHI_LIMIT, QuasiStaticWarning, check_config, check_exponent, check_finite, check_positive
 from ._discretise import GridConfig, discretise
 from ._dynamics import Discretisation, profile_forcing
 from ._jacobian import GapGuard, ehl_jacobian
 from ._profiles import as_profile
 from ._rosenbrock import Rodas4, Rodas5P
-from ._results import SimulationResult, build_result
+from ._results import SimulationResult, build_bounce, build_result
 from ._scales import Scene, quasi_static_phi, scales
 from ._solve import SolverConfig, default_solver, relaxed_chord, solve
 
@@ -23,7 +26,11 @@ __all__ = [
     "SOLVER_NAMES",
     "QuasiStaticWarning",
     "check_scene",
+    "bounce_stop",
+    "UNTIL",
 ]
+
+UNTIL = ("rebound", "separation")
 
 SOLVER_NAMES = {
     "kvaerno5": default_solver,
@@ -44,15 +51,46 @@ def solver_from_name(name: str) -> dfx.AbstractSolver:
         raise ValueError(f"solver={name!r}: allowed are {', '.join(SOLVER_NAMES)}") from None
 
 
+def bounce_stop(until: str = "rebound", stop_time=None, stop_gap=None,
+                config: SolverConfig | None = None) -> BounceStop | None:
+    """The bounce's stop of a run (None: stop at rebound onset as the approach does).
+
+    until: 'rebound' (default: the approach only) or 'separation' (on through the rebound until
+    D returns to D(0)); a ``stop_time`` (T, from the start of the run) or a ``stop_gap`` (H, above
+    the start position D(0)) implies the bounce and ends it there instead.
+    """
+    if until not in UNTIL:
+        raise ValueError(f"until={until!r}: allowed are {', '.join(map(repr, UNTIL))}")
+    if stop_time is not None and stop_gap is not None:
+        raise ValueError(f"stop_time={stop_time!r} and stop_gap={stop_gap!r}: give one stop, not both")
+    start = (config or SolverConfig()).initial_position
+    if stop_time is not None:
+        value = check_finite("stop_time", stop_time)
+        if value <= 0:
+            raise ValueError(f"stop_time={stop_time!r}: must be > 0 (time from the start of the run, in T)")
+        return BounceStop("time", value)
+    if stop_gap is not None:
+        value = check_finite("stop_gap", stop_gap)
+        if not value > start:
+            raise ValueError(f"stop_gap={stop_gap!r}: must be above the start position D(0) = {start:g} "
+                             "(the bounce ends when D rises back through it)")
+        return BounceStop("gap", value)
+    return BounceStop() if until == "separation" else None
+
+
 def _run(profile, stokes: float, config: SolverConfig, grid: GridConfig, model: Discretisation | None,
-         run_scales=None) -> SimulationResult:
+         run_scales=None, stop: BounceStop | None = None) -> SimulationResult:
     check_config(config)
     if model is None:
         model = discretise(grid, profile, stokes, run_scales)
     forcing = profile_forcing(model, profile, stokes, run_scales)
-    trajectory = solve(forcing, model, config)
     n = float(profile.reference_exponent)
-    return build_result(trajectory, forcing, model, n, config.initial_position, run_scales)
+    if stop is None:
+        trajectory = solve(forcing, model, config)
+        return build_result(trajectory, forcing, model, n, config.initial_position, run_scales)
+    bounce = solve_bounce(forcing, model, config, stop)
+    result = build_result(bounce.approach, forcing, model, n, config.initial_position, run_scales)
+    return dataclasses.replace(result, bounce=build_bounce(bounce, forcing, model, run_scales))
 
 
 def simulate_dimensionless(
@@ -62,15 +100,22 @@ def simulate_dimensionless(
     config: SolverConfig | None = None,
     grid: GridConfig | None = None,
     model: Discretisation | None = None,
+    until: str = "rebound",
+    stop_time: float | None = None,
+    stop_gap: float | None = None,
 ) -> SimulationResult:
-    """Run the dimensionless problem at Stokes number St to rebound onset (docs/model.md section 4).
+    """Run the dimensionless problem at Stokes number St to rebound onset (docs/model.md section 4),
+    or with ``until='separation'`` on through the bounce (section 19; ``result.bounce``).
 
     n: the exponent of the profile r^n / 2 (solver units), or a ``PowerLaw``.
     ``model`` (from ``discretise``) may be passed to reuse a grid and kernel across runs.
+    stop_time (T from the start) or stop_gap (H) end the bounce at a fixed time or gap instead.
     """
     profile = as_profile(n)
     stokes = check_positive("stokes", stokes)
-    return _run(profile, stokes, config or SolverConfig(), grid or GridConfig(), model)
+    config = config or SolverConfig()
+    stop = bounce_stop(until, stop_time, stop_gap, config)
+    return _run(profile, stokes, config, grid or GridConfig(), model, stop=stop)
 
 
 def check_scene(scene: Scene, *, warn: bool = True, stacklevel: int = 3) -> None:
@@ -98,9 +143,26 @@ def simulate(
     config: SolverConfig | None = None,
     grid: GridConfig | None = None,
     model: Discretisation | None = None,
+    until: str = "rebound",
+    stop_time: float | None = None,
+    stop_gap: float | None = None,
 ) -> SimulationResult:
-    """Run a physical scene (SI units); the result carries the scales and physical volume."""
+    """Run a physical scene (SI units); the result carries the scales and physical volume.
+
+    until='separation' runs on through the bounce (``result.bounce``: the restitution
+    coefficient, docs/model.md section 19); stop_time [s, from the start] or stop_gap [m] end
+    it at a fixed time or gap instead.
+    """
     check_scene(scene)
     scene_scales = scales(scene)
     stokes = float(scene_scales.stokes)
-    return _run(scene.profile, stokes, config or SolverConfig(), grid or GridConfig(), model, scene_scales)
+    config = config or SolverConfig()
+    stop = bounce_stop(until,
+                       None if stop_time is None else _ratio("stop_time", stop_time, scene_scales.time),
+                       None if stop_gap is None else _ratio("stop_gap", stop_gap, scene_scales.height),
+                       config)
+    return _run(scene.profile, stokes, config, grid or GridConfig(), model, scene_scales, stop)
+
+
+def _ratio(name: str, value, unit) -> float:
+    return check_finite(name, value) / float(unit)

@@ -24,7 +24,8 @@ from ._profiles import PowerLaw
 from ._dynamics import Discretisation, Forcing, gap, profile_forcing, join_state, split_state, vector_field
 
 __all__ = ["solver_message", "SolverConfig", "Trajectory", "default_solver", "power_law_forcing", "solve",
-           "solve_compiled", "traced_config"]
+           "solve_compiled", "traced_config", "approach", "integrate", "controller", "start_state",
+           "checked_status"]
 
 
 def solver_message(code) -> str:
@@ -104,7 +105,7 @@ def _contact(t, y, args, **kwargs):
 
 
 def _field(t, y, args):
-    forcing, model, _ = args
+    forcing, model = args[:2]
     return vector_field(t, y, (forcing, model))
 
 
@@ -137,18 +138,9 @@ def solve(forcing: Forcing, model: Discretisation, config: SolverConfig) -> Traj
     return solve_compiled(forcing, model, traced_config(config))
 
 
-@eqx.filter_jit
-def solve_compiled(forcing: Forcing, model: Discretisation, config: SolverConfig) -> Trajectory:
-    """``solve`` itself; pass ``traced_config(config)`` to keep tolerances out of the cache key."""
-    n_cells = model.grid.size
-    y0 = join_state(jnp.zeros(n_cells), config.initial_position, -1.0, 0.0)
-    ts = config.times()
-    event = dfx.Event(
-        cond_fn=(_rebound, _contact),
-        root_finder=optx.Newton(rtol=1e-12, atol=1e-12),
-        direction=(True, False),
-    )
-    controller = dfx.PIDController(
+def controller(config: SolverConfig) -> dfx.PIDController:
+    """The PID step-size controller of a run's configuration."""
+    return dfx.PIDController(
         rtol=config.rtol,
         atol=config.atol,
         pcoeff=config.pcoeff,
@@ -156,38 +148,79 @@ def solve_compiled(forcing: Forcing, model: Discretisation, config: SolverConfig
         dtmin=config.dtmin,
         force_dtmin=False,
     )
-    sol = dfx.diffeqsolve(
+
+
+def integrate(forcing: Forcing, model: Discretisation, config: SolverConfig, y0, t0, t1, event: dfx.Event,
+              saveat: dfx.SaveAt, args=None) -> dfx.Solution:
+    """One diffrax solve of the EHL vector field from (t0, y0) to t1 or the event (traced);
+    ``args`` (forcing, model, contact floor, ...) are what the event's conditions read."""
+    return dfx.diffeqsolve(
         dfx.ODETerm(_field),
         config.solver,
-        t0=0.0,
-        t1=config.t_max,
+        t0=t0,
+        t1=t1,
         dt0=config.dt0,
         y0=y0,
-        args=(forcing, model, config.contact_floor),
-        saveat=dfx.SaveAt(subs=(dfx.SubSaveAt(ts=ts), dfx.SubSaveAt(t1=True))),
-        stepsize_controller=controller,
+        args=(forcing, model, config.contact_floor) if args is None else args,
+        saveat=saveat,
+        stepsize_controller=controller(config),
         event=event,
         max_steps=config.max_steps,
         adjoint=config.adjoint,
         throw=False,
     )
-    save_states, end_states = sol.ys
+
+
+def approach_event() -> dfx.Event:
+    """Rebound (V up through 0) and contact (min h down through the floor)."""
+    return dfx.Event(
+        cond_fn=(_rebound, _contact),
+        root_finder=optx.Newton(rtol=1e-12, atol=1e-12),
+        direction=(True, False),
+    )
+
+
+def start_state(model: Discretisation, config: SolverConfig):
+    """p = u = 0, D = D(0), V = -1, W = 0: the impulsive start (docs/model.md section 4)."""
+    return join_state(jnp.zeros(model.grid.size), config.initial_position, -1.0, 0.0)
+
+
+def checked_status(code, end_state, t_end, lowest) -> jax.Array:
+    """The solver's status, overridden by non_finite or negative_gap when the states show it."""
+    finite = jnp.all(jnp.isfinite(end_state)) & jnp.isfinite(t_end)
+    code = jnp.where(finite, code, Status.non_finite)
+    return jnp.where(finite & (lowest <= 0), Status.negative_gap, code)
+
+
+def approach(forcing: Forcing, model: Discretisation, config: SolverConfig, save_steps: bool = False):
+    """The approach solve (traced); with ``save_steps`` also the states at every accepted step."""
+    ts = config.times()
+    subs = (dfx.SubSaveAt(ts=ts), dfx.SubSaveAt(t1=True))
+    if save_steps:
+        subs += (dfx.SubSaveAt(steps=True),)
+    sol = integrate(forcing, model, config, start_state(model, config), 0.0, config.t_max, approach_event(),
+                    dfx.SaveAt(subs=subs))
+    save_states, end_states = sol.ys[:2]
     end_state = end_states[-1]
     t_end = sol.ts[1][-1]
     code = _status(sol.result, sol.event_mask)
     saved = jnp.isfinite(ts) & (ts <= t_end)
     saved_gaps = jax.vmap(lambda y: gap(split_state(y), forcing))(jnp.where(saved[:, None], save_states, 1.0))
     lowest = jnp.minimum(jnp.min(gap(split_state(end_state), forcing)), jnp.min(saved_gaps))
-    finite = jnp.all(jnp.isfinite(end_state)) & jnp.isfinite(t_end)
-    code = jnp.where(finite, code, Status.non_finite)
-    code = jnp.where(finite & (lowest <= 0), Status.negative_gap, code)
-    return Trajectory(
+    trajectory = Trajectory(
         save_times=ts,
         save_states=save_states,
         t_end=t_end,
         end_state=end_state,
-        status=code,
+        status=checked_status(code, end_state, t_end, lowest),
         steps_accepted=sol.stats["num_accepted_steps"],
         steps_rejected=sol.stats["num_rejected_steps"],
         solver_result=sol.result._value,
     )
+    return (trajectory, sol.ts[2], sol.ys[2]) if save_steps else trajectory
+
+
+@eqx.filter_jit
+def solve_compiled(forcing: Forcing, model: Discretisation, config: SolverConfig) -> Trajectory:
+    """``solve`` itself; pass ``traced_config(config)`` to keep tolerances out of the cache key."""
+    return approach(forcing, model, config)

@@ -2,7 +2,8 @@
 
 The code is an ``enum.IntEnum`` so that it can be produced inside compiled code with
 ``jnp.where`` and read back with ``Status(int(code))``. Only ``rebound`` and ``contact`` are
-successes; every other status comes with NaN observables and its message, never a number that
+successes of the approach, ``separated``, ``captured`` and ``stopped`` those of the bounce
+(``BOUNCE_SUCCESSES``); every other status comes with NaN observables and its message, never a number that
 looks fine.
 """
 
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 import enum
 
-__all__ = ["Status", "STATUS_MESSAGES", "SUCCESSES"]
+__all__ = ["Status", "STATUS_MESSAGES", "SUCCESSES", "BOUNCE_SUCCESSES"]
 
 
 class Status(enum.IntEnum):
@@ -23,6 +24,9 @@ class Status(enum.IntEnum):
     max_time = 4
     negative_gap = 5
     non_finite = 6
+    separated = 7
+    captured = 8
+    stopped = 9
 
     @property
     def message(self) -> str:
@@ -41,6 +45,12 @@ STATUS_MESSAGES = {
     Status.max_time: "t_max reached before rebound; raise SolverConfig.t_max",
     Status.negative_gap: "a negative gap appeared in the solution",
     Status.non_finite: "a non-finite value appeared in the solution",
+    Status.separated: "separated: the body rose back through its starting gap D(0) (e = V / V0 there)",
+    Status.captured: "captured: V fell back through 0 before the body left the film (e = 0)",
+    Status.stopped: "stopped at the requested time or gap (e = V / V0 there)",
 }
 
 SUCCESSES = frozenset({Status.rebound, Status.contact})
+
+# how a bounce may end well: it left the film, came back, or reached the requested stop
+BOUNCE_SUCCESSES = frozenset({Status.separated, Status.captured, Status.stopped})

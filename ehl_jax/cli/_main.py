@@ -210,11 +210,18 @@ def _add_gradient(sub) -> None:
     p.set_defaults(func=_cmd_gradient)
 
 
+def _add_bounce(sub) -> None:
+    from ._bounce import add_bounce
+
+    add_bounce(sub)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="ehl-jax", description="Soft elastohydrodynamic impact simulator (JAX/diffrax).")
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     _add_simulate(sub)
+    _add_bounce(sub)
     _add_gradient(sub)
     _add_reproduce(sub)
     _add_sweep(sub)

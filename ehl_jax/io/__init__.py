@@ -3,15 +3,17 @@
 from ._files import _jsonable as jsonable
 from ._files import (
     SCALAR_FIELDS,
+    bounce_to_dict,
     config_to_dict,
     result_to_dict,
     scales_to_dict,
     scene_to_dict,
     versions,
+    write_bounce,
     write_gradient,
     write_result,
 )
-from ._plots import plot_summary
+from ._plots import plot_bounce, plot_summary
 from ._profile_table import read_profile_csv
 from ._settings import (
     config_from_settings,
@@ -26,6 +28,9 @@ from ._settings import (
 
 __all__ = [
     "SCALAR_FIELDS",
+    "bounce_to_dict",
+    "plot_bounce",
+    "write_bounce",
     "config_from_settings",
     "config_to_dict",
     "config_to_settings",

@@ -15,13 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .._results import SCALAR_FIELDS, SimulationResult
+from .._results import BOUNCE_FIELDS, SCALAR_FIELDS, SimulationResult
 
 __all__ = [
     "SCALAR_FIELDS",
     "result_to_dict",
     "write_result",
     "write_gradient",
+    "bounce_to_dict",
+    "write_bounce",
     "config_to_dict",
     "scene_to_dict",
     "scales_to_dict",
@@ -149,6 +151,39 @@ def write_result(result: SimulationResult, out_dir, **extra) -> tuple[Path, Path
     json_path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
     arrays = {name: np.asarray(getattr(result, name)) for name in ("r", "h", "p", "u")}
     arrays.update({name: np.asarray(getattr(result.series, name)) for name in _SERIES_FIELDS})
+    np.savez(npz_path, **arrays)
+    return json_path, npz_path
+
+
+def bounce_to_dict(result: SimulationResult, **extra) -> dict:
+    """The bounce's scalars at the top (status, restitution, ... and ``ok``; the minimum
+    pressure also in Pa for a physical scene), the approach's as ``approach``, and ``extra``."""
+    bounce = result.bounce
+    if bounce is None:
+        raise ValueError("result.bounce is None: run with until='separation' (or a stop time or gap)")
+    out = {name: getattr(bounce, name) for name in BOUNCE_FIELDS}
+    out["ok"] = bounce.ok
+    if bounce.min_pressure_physical is not None:
+        out["min_pressure_physical"] = bounce.min_pressure_physical
+    out["approach"] = result_to_dict(result)
+    out.update(extra)
+    return _jsonable(out)
+
+
+def write_bounce(result: SimulationResult, out_dir, **extra) -> tuple[Path, Path]:
+    """Write ``out_dir/result.json`` (``bounce_to_dict``) and ``out_dir/result.npz`` (the
+    approach's arrays as ``write_result`` writes them, and the bounce's step series as
+    ``bounce_times``, ``bounce_position``, ... ``bounce_dissipated``); returns the two paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data = bounce_to_dict(result, **extra)
+    json_path = out_dir / "result.json"
+    npz_path = out_dir / "result.npz"
+    json_path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
+    arrays = {name: np.asarray(getattr(result, name)) for name in ("r", "h", "p", "u")}
+    arrays.update({name: np.asarray(getattr(result.series, name)) for name in _SERIES_FIELDS})
+    series = result.bounce.series
+    arrays.update({f"bounce_{name}": np.asarray(getattr(series, name)) for name in series.__dataclass_fields__})
     np.savez(npz_path, **arrays)
     return json_path, npz_path
 

@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 from .. import _dry_contact as dry_contact
 from .._results import SimulationResult
 
-__all__ = ["plot_summary", "pressure_times", "draw_end_gap", "draw_pressures", "save_figure"]
+__all__ = ["plot_bounce", "plot_summary", "pressure_times", "draw_end_gap", "draw_pressures", "save_figure"]
 
 
 def pressure_times(result: SimulationResult, count: int = 5, force_fraction: float = 0.05) -> list[int]:
@@ -84,6 +84,37 @@ def plot_summary(result: SimulationResult, path) -> Path:
     fig.suptitle(title, fontsize=10)
     draw_end_gap(ax_h, result)
     draw_pressures(ax_p, result)
+    return save_figure(fig, path)
+
+
+def plot_bounce(result: SimulationResult, path) -> Path:
+    """The bounce's summary figure: D and V (top) and the energies K, E_el, W and their sum
+    (bottom) against time over the approach and the bounce, with rebound onset, the contact
+    interval (D < 0) and the end marked; returns the path."""
+    bounce = result.bounce
+    s = bounce.series
+    fig = Figure(figsize=(6.0, 7.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax_m, ax_e = fig.subplots(2, 1, sharex=True)
+    title = f"n = {result.n:g}, St = {result.stokes:.4g}: {bounce.status}"
+    if np.isfinite(bounce.restitution):
+        title += f", e = {bounce.restitution:.4g}"
+    fig.suptitle(title, fontsize=10)
+    ax_m.plot(s.times, s.position, label="D (tip position)")
+    ax_m.plot(s.times, s.velocity, label="V")
+    ax_m.axhline(0.0, color="0.6", lw=0.6)
+    ax_e.plot(s.times, s.kinetic, label="kinetic")
+    ax_e.plot(s.times, s.elastic, label="elastic")
+    ax_e.plot(s.times, s.dissipated, label="dissipated W")
+    ax_e.plot(s.times, s.kinetic + s.elastic + s.dissipated, "k--", lw=0.8, label="sum (1/2)")
+    for ax in (ax_m, ax_e):
+        ax.axvline(result.t_end, color="0.4", ls=":", lw=0.8)
+        if np.isfinite(bounce.t_contact_start) and np.isfinite(bounce.t_contact_end):
+            ax.axvspan(bounce.t_contact_start, bounce.t_contact_end, color="0.9", zorder=0)
+        ax.legend(fontsize=8, loc="best")
+    ax_m.set_ylabel("D [H], V [V0]")
+    ax_e.set_ylabel("energy [m V0^2]")
+    ax_e.set_xlabel("t [T] (dotted: rebound onset; grey: D < 0)")
     return save_figure(fig, path)
 
 

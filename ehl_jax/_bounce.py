@@ -1,0 +1,358 @@
+"""The whole bounce: the approach to rebound onset, then on through the rebound until the body
+leaves the film (docs/model.md section 19).
+
+The approach is the solve of ``_solve`` (the bubble is still measured at V = 0). From its end
+state a second diffrax solve of the same vector field runs with three events:
+
+    separated: D rises through the stop gap (D(0) by default, where V0 was imposed): e = V / V0;
+    captured: V falls back through 0 before that: e = 0;
+    contact: min h falls to the contact floor (the film would close).
+
+``BounceStop`` chooses the stop: at D(0) (``separation``), at a fixed gap, or at a fixed time
+from the start of the run (the definition of fixed-time peers; status ``stopped``).
+
+Both solves save every accepted step. Between two steps D, V and the dissipated energy W are
+interpolated by cubic Hermite polynomials with their exact derivatives from the vector field
+(dD/dt = V), so that the contact start and end (D through 0), the peak rebound velocity and
+the energy split are located to the solver's accuracy, not to a step. Everything is
+jax.numpy: e and the other bounce observables are differentiable through both solves and
+their events.
+"""
+
+from __future__ import annotations
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+
+from ._dynamics import Discretisation, Forcing, gap, pressure, split_state, vector_field
+from ._observables import total_energy
+from ._solve import SolverConfig, Trajectory, approach, checked_status, integrate, traced_config
+from ._status import Status
+from ._types import Scalar
+
+__all__ = ["BounceStop", "BounceTrajectory", "BounceObservables", "solve_bounce", "bounce_observables",
+           "STOP_KINDS"]
+
+STOP_KINDS = ("separation", "gap", "time")
+
+
+class BounceStop(eqx.Module):
+    """Where the bounce ends: ``kind`` 'separation' (D back at D(0)), 'gap' (D back at
+    ``value``, in H) or 'time' (t = ``value`` from the start of the run, in T)."""
+
+    kind: str = eqx.field(static=True, default="separation")
+    value: float = 0.0
+
+
+class BounceTrajectory(eqx.Module):
+    """Raw output of ``solve_bounce``: the approach, then the bounce's end and accepted steps
+    (rows past the last step are inf)."""
+
+    approach: Trajectory
+    approach_step_times: jax.Array
+    approach_step_states: jax.Array
+    t_end: Scalar
+    end_state: jax.Array
+    status: jax.Array
+    steps_accepted: jax.Array
+    steps_rejected: jax.Array
+    solver_result: jax.Array
+    step_times: jax.Array
+    step_states: jax.Array
+    stop_gap: Scalar
+
+
+class BounceObservables(eqx.Module):
+    """What the bounce reports, dimensionless (V in V0, t in T, p in P, energies in m V0^2).
+
+    restitution: e = V / V0 at separation or at the stop, 0 when captured. velocity_end: V at
+    the end. peak_velocity: the largest V of the rebound and t_peak its time. contact_time: how
+    long D < 0 (the undeformed tip below the wall: the dry Hertz contact), 0 if never.
+    min_pressure: the lowest pressure of the bounce over its accepted steps (suction < 0).
+    energy_approach, energy_contact, energy_tail: dissipation up to V = 0, from there to the end
+    of contact, and after it. energy_error: max |K + E_el + W - 1/2| / (1/2) over all steps.
+    """
+
+    restitution: Scalar
+    velocity_end: Scalar
+    peak_velocity: Scalar
+    t_peak: Scalar
+    contact_time: Scalar
+    t_contact_start: Scalar
+    t_contact_end: Scalar
+    min_pressure: Scalar
+    energy_approach: Scalar
+    energy_contact: Scalar
+    energy_tail: Scalar
+    kinetic_end: Scalar
+    elastic_end: Scalar
+    energy_error: Scalar
+    t_end: Scalar
+
+
+def _separated(t, y, args, **kwargs):
+    _, _, _, stop_gap = args
+    return y[-3] - stop_gap
+
+
+def _captured(t, y, args, **kwargs):
+    return y[-2]
+
+
+def _closing(t, y, args, **kwargs):
+    forcing, _, floor, _ = args
+    return jnp.min(gap(split_state(y), forcing)) - floor
+
+
+def _bounce_event() -> dfx.Event:
+    return dfx.Event(
+        cond_fn=(_separated, _captured, _closing),
+        root_finder=optx.Newton(rtol=1e-12, atol=1e-12),
+        direction=(True, False, False),
+    )
+
+
+def _stop_gap(stop: BounceStop, config: SolverConfig):
+    if stop.kind == "gap":
+        return jnp.asarray(stop.value, dtype=jnp.float64)
+    if stop.kind == "separation":
+        return jnp.asarray(config.initial_position, dtype=jnp.float64)
+    return jnp.asarray(jnp.inf)  # a fixed-time stop: no gap event
+
+
+def _bounce_status(sol, stop: BounceStop, t_end, t1) -> jax.Array:
+    separated, captured, _ = sol.event_mask
+    reached = Status.stopped if stop.kind == "time" else Status.max_time
+    event = jnp.where(separated, Status.stopped if stop.kind == "gap" else Status.separated,
+                      jnp.where(captured, Status.captured, Status.contact))
+    return jnp.where(
+        sol.result == dfx.RESULTS.event_occurred,
+        event,
+        jnp.where(
+            sol.result == dfx.RESULTS.successful,
+            jnp.where(t_end >= t1, reached, Status.max_time),
+            jnp.where(sol.result == dfx.RESULTS.max_steps_reached, Status.max_steps, Status.failed),
+        ),
+    )
+
+
+def _field(model, forcing):
+    return lambda y: vector_field(0.0, y, (forcing, model))
+
+
+def _bounce(forcing: Forcing, model: Discretisation, config: SolverConfig, stop: BounceStop) -> BounceTrajectory:
+    first, step_times_1, step_states_1 = approach(forcing, model, config, save_steps=True)
+    t_max = config.t_max if stop.kind != "time" else jnp.minimum(config.t_max, stop.value)
+    t0 = first.t_end
+    # a stop time at or before rebound onset: a zero-length bounce, reported as not reached
+    t1 = jnp.maximum(t_max, t0)
+    stop_gap = _stop_gap(stop, config)
+    sol = integrate(forcing, model, config, first.end_state, t0, t1, _bounce_event(),
+                    dfx.SaveAt(subs=(dfx.SubSaveAt(t1=True), dfx.SubSaveAt(steps=True))),
+                    args=(forcing, model, config.contact_floor, stop_gap))
+    end_state = sol.ys[0][-1]
+    t_end = sol.ts[0][-1]
+    step_states = sol.ys[1]
+    valid = jnp.isfinite(sol.ts[1])
+    gaps = jax.vmap(lambda y: jnp.min(gap(split_state(y), forcing)))(jnp.where(valid[:, None], step_states, 1.0))
+    lowest = jnp.min(jnp.where(valid, gaps, jnp.inf))
+    code = checked_status(_bounce_status(sol, stop, t_end, t1), end_state, t_end, lowest)
+    code = jnp.where(first.status == Status.rebound, code, first.status)
+    code = jnp.where((stop.kind == "time") & (t_max <= t0) & (first.status == Status.rebound), Status.max_time, code)
+    return BounceTrajectory(
+        approach=first,
+        approach_step_times=step_times_1,
+        approach_step_states=step_states_1,
+        t_end=t_end,
+        end_state=end_state,
+        status=code,
+        steps_accepted=sol.stats["num_accepted_steps"],
+        steps_rejected=sol.stats["num_rejected_steps"],
+        solver_result=sol.result._value,
+        step_times=sol.ts[1],
+        step_states=step_states,
+        stop_gap=stop_gap,
+    )
+
+
+@eqx.filter_jit
+def _bounce_compiled(forcing, model, config, stop):
+    return _bounce(forcing, model, config, stop)
+
+
+def solve_bounce(forcing: Forcing, model: Discretisation, config: SolverConfig, stop: BounceStop = BounceStop()) \
+        -> BounceTrajectory:
+    """Approach, then bounce to ``stop`` (jit-compiled; tolerances and the stop value traced)."""
+    stop = BounceStop(stop.kind, jnp.asarray(stop.value, dtype=jnp.float64))
+    return _bounce_compiled(forcing, model, traced_config(config), stop)
+
+
+# --- locating crossings between accepted steps -------------------------------------------------
+
+
+def _hermite(s, y0, y1, d0, d1, dt):
+    """Cubic Hermite value at s in [0, 1] of a step of length dt with end values and slopes."""
+    h00 = 2 * s**3 - 3 * s**2 + 1
+    h10 = s**3 - 2 * s**2 + s
+    h01 = -2 * s**3 + 3 * s**2
+    h11 = s**3 - s**2
+    return h00 * y0 + h10 * dt * d0 + h01 * y1 + h11 * dt * d1
+
+
+def _hermite_slope(s, y0, y1, d0, d1, dt):
+    """d/dt of ``_hermite``."""
+    return ((6 * s**2 - 6 * s) * y0 + (3 * s**2 - 4 * s + 1) * dt * d0 + (-6 * s**2 + 6 * s) * y1
+            + (3 * s**2 - 2 * s) * dt * d1) / dt
+
+
+def _root_in_step(y0, y1, d0, d1, dt, iterations: int = 8):
+    """s in [0, 1] where the Hermite cubic crosses 0 (bracketed: y0, y1 of opposite signs);
+    safeguarded Newton from the secant guess."""
+    s = jnp.clip(y0 / jnp.where(y0 == y1, 1.0, y0 - y1), 0.0, 1.0)
+    for _ in range(iterations):
+        value = _hermite(s, y0, y1, d0, d1, dt)
+        slope = _hermite_slope(s, y0, y1, d0, d1, dt) * dt
+        s = jnp.clip(s - value / jnp.where(slope == 0, 1.0, slope), 0.0, 1.0)
+    return s
+
+
+class _Steps(eqx.Module):
+    times: jax.Array
+    states: jax.Array
+    valid: jax.Array
+
+
+def _steps(times, states, t_start, start_state) -> _Steps:
+    """The accepted steps of a solve with its start prepended (rows past the end masked)."""
+    times = jnp.concatenate([t_start[None], times])
+    states = jnp.concatenate([start_state[None], states])
+    valid = jnp.isfinite(times)
+    return _Steps(jnp.where(valid, times, times[0]), jnp.where(valid[:, None], states, start_state), valid)
+
+
+def _first_crossing(steps: _Steps, index: int, level, upward: bool):
+    """(found, i) of the first step i with the state's ``index`` component crossing ``level``
+    between rows i and i + 1."""
+    value = steps.states[:, index] - level
+    a, b = value[:-1], value[1:]
+    both = steps.valid[:-1] & steps.valid[1:]
+    crossing = both & ((a < 0) & (b >= 0) if upward else (a > 0) & (b <= 0))
+    return jnp.any(crossing), jnp.argmax(crossing)
+
+
+def _crossing_time(steps: _Steps, i, index: int, level, field):
+    """(t, state derivative at both ends, s) of the crossing of component ``index`` in step i."""
+    t0, t1 = steps.times[i], steps.times[i + 1]
+    y0, y1 = steps.states[i], steps.states[i + 1]
+    f0, f1 = field(y0), field(y1)
+    dt = jnp.where(t1 > t0, t1 - t0, 1.0)
+    s = _root_in_step(y0[index] - level, y1[index] - level, f0[index], f1[index], dt)
+    return t0 + s * dt, (y0, y1, f0, f1, dt, s)
+
+
+def _interpolate(bracket, index: int):
+    y0, y1, f0, f1, dt, s = bracket
+    return _hermite(s, y0[index], y1[index], f0[index], f1[index], dt)
+
+
+def _peak(steps: _Steps, index: int, field):
+    """(t, value) of the largest component ``index`` over the steps, refined inside the step on
+    the side where the Hermite slope changes sign."""
+    values = jnp.where(steps.valid, steps.states[:, index], -jnp.inf)
+    k = jnp.argmax(values)
+    last = jnp.sum(steps.valid) - 1
+    k0 = jnp.clip(k - 1, 0, jnp.maximum(last - 1, 0))
+    k1 = jnp.clip(k, 0, jnp.maximum(last - 1, 0))
+    best_t, best_v = steps.times[k], steps.states[k, index]
+    for i in (k0, k1):
+        t0, t1 = steps.times[i], steps.times[i + 1]
+        y0, y1 = steps.states[i], steps.states[i + 1]
+        f0, f1 = field(y0), field(y1)
+        dt = jnp.where(t1 > t0, t1 - t0, 1.0)
+        # the slope of the Hermite cubic is a quadratic a s^2 + b s + c in s
+        p0, p1, m0, m1 = y0[index], y1[index], dt * f0[index], dt * f1[index]
+        a = 6 * p0 + 3 * m0 - 6 * p1 + 3 * m1
+        b = -6 * p0 - 4 * m0 + 6 * p1 - 2 * m1
+        c = m0
+        disc = jnp.maximum(b**2 - 4 * a * c, 0.0)
+        safe_a = jnp.where(jnp.abs(a) > 1e-300, a, 1.0)
+        roots = jnp.stack([(-b + jnp.sqrt(disc)) / (2 * safe_a), (-b - jnp.sqrt(disc)) / (2 * safe_a),
+                           -c / jnp.where(b == 0, 1.0, b)])
+        usable = jnp.where(jnp.abs(a) > 1e-300, jnp.array([True, True, False]), jnp.array([False, False, True]))
+        for j in range(3):
+            s = roots[j]
+            ok = usable[j] & (s > 0) & (s < 1) & (t1 > t0) & (i < last)
+            v = _hermite(s, p0, p1, f0[index], f1[index], dt)
+            better = ok & (v > best_v)
+            best_t = jnp.where(better, t0 + s * dt, best_t)
+            best_v = jnp.where(better, v, best_v)
+    return best_t, best_v
+
+
+def _energy_error(steps: _Steps, model: Discretisation):
+    totals = jax.vmap(lambda y: total_energy(split_state(y), model))(steps.states)
+    return jnp.max(jnp.where(steps.valid, jnp.abs(totals - 0.5), 0.0)) / 0.5
+
+
+def _min_pressure(steps: _Steps, model: Discretisation):
+    lowest = jax.vmap(lambda y: jnp.min(pressure(split_state(y), model)))(steps.states)
+    return jnp.min(jnp.where(steps.valid, lowest, jnp.inf))
+
+
+_POSITION, _VELOCITY, _DISSIPATED = -3, -2, -1
+
+
+def bounce_observables(trajectory: BounceTrajectory, forcing: Forcing, model: Discretisation) -> BounceObservables:
+    """The bounce's observables (differentiable; NaN where the approach did not reach rebound)."""
+    field = _field(model, forcing)
+    first = trajectory.approach
+    # the approach's own start: prepend the impulsive start state (u = 0, D = D(0), V = -1)
+    start = first.save_states[0]
+    approach_steps = _steps(trajectory.approach_step_times, trajectory.approach_step_states, first.save_times[0], start)
+    bounce_steps = _steps(trajectory.step_times, trajectory.step_states, first.t_end, first.end_state)
+
+    touched, i_down = _first_crossing(approach_steps, _POSITION, 0.0, upward=False)
+    t_down, _ = _crossing_time(approach_steps, i_down, _POSITION, 0.0, field)
+    # in contact at rebound onset iff D < 0 there; contact ends where D rises through 0
+    in_contact = first.end_state[_POSITION] < 0
+    left, i_up = _first_crossing(bounce_steps, _POSITION, 0.0, upward=True)
+    t_up, bracket = _crossing_time(bounce_steps, i_up, _POSITION, 0.0, field)
+    w_up = _interpolate(bracket, _DISSIPATED)
+    has_contact = touched & in_contact
+    t_contact_end = jnp.where(has_contact & left, t_up, jnp.where(has_contact, trajectory.t_end, jnp.nan))
+    w_contact_end = jnp.where(has_contact & left, w_up, jnp.where(has_contact, trajectory.end_state[_DISSIPATED],
+                                                                    first.end_state[_DISSIPATED]))
+    contact_time = jnp.where(has_contact, t_contact_end - t_down, 0.0)
+
+    t_peak, peak = _peak(bounce_steps, _VELOCITY, field)
+    status = trajectory.status
+    velocity_end = trajectory.end_state[_VELOCITY]
+    restitution = jnp.where(status == Status.captured, 0.0, velocity_end)
+    end = split_state(trajectory.end_state)
+    p_end = pressure(end, model)
+    w_rebound = first.end_state[_DISSIPATED]
+    all_steps = _Steps(jnp.concatenate([approach_steps.times, bounce_steps.times]),
+                       jnp.concatenate([approach_steps.states, bounce_steps.states]),
+                       jnp.concatenate([approach_steps.valid, bounce_steps.valid]))
+    observables = BounceObservables(
+        restitution=restitution,
+        velocity_end=velocity_end,
+        peak_velocity=peak,
+        t_peak=t_peak,
+        contact_time=contact_time,
+        t_contact_start=jnp.where(has_contact, t_down, jnp.nan),
+        t_contact_end=t_contact_end,
+        min_pressure=_min_pressure(bounce_steps, model),
+        energy_approach=w_rebound,
+        energy_contact=w_contact_end - w_rebound,
+        energy_tail=end.dissipated - w_contact_end,
+        kinetic_end=0.5 * end.velocity**2,
+        elastic_end=2.0 * jnp.sum(model.grid.weights * p_end * end.displacement),
+        energy_error=_energy_error(all_steps, model),
+        t_end=trajectory.t_end,
+    )
+    reached = first.status == Status.rebound
+    return jax.tree_util.tree_map(lambda x: jnp.where(reached, x, jnp.nan), observables)

@@ -1,0 +1,107 @@
+"""``ehl-jax bounce``: one impact through rebound until the body leaves the film.
+
+Same flags as ``simulate``, plus ``--stop-time`` / ``--stop-gap`` (a fixed stop instead of the
+return to D(0)). Writes DIR/result.json (the bounce's numbers, the approach's under
+``approach``), DIR/result.npz and DIR/summary.png (D, V and the energies against time). Only
+the standard library is imported at the top: JAX comes in when the command runs.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from . import _main
+
+__all__ = ["add_bounce"]
+
+_ROWS = ("restitution", "velocity_end", "peak_velocity", "t_peak", "contact_time", "min_pressure",
+         "energy_approach", "energy_contact", "energy_tail", "energy_error", "t_end")
+
+
+def add_bounce(sub) -> None:
+    p = sub.add_parser(
+        "bounce",
+        help="one run through rebound to separation: the coefficient of restitution",
+        description=(
+            "Run one impact to rebound onset (the bubble is measured there), then on through the "
+            "rebound until the body rises back through its starting gap D(0): status 'separated', "
+            "e = V/V0 there; 'captured' (e = 0) if V falls back through 0 first. Writes "
+            "DIR/result.json, DIR/result.npz and DIR/summary.png. Flags as for simulate."
+        ),
+    )
+    _main._add_point(p)
+    _main._add_numerics(p)
+    stop = p.add_argument_group("stop (instead of the return to D(0); give at most one)")
+    stop.add_argument("--stop-time", type=float, metavar="T",
+                      help="stop at time T from the start of the run (T units; seconds for a physical scene)")
+    stop.add_argument("--stop-gap", type=float, metavar="D",
+                      help="stop when the tip position rises through D, above the start D(0) "
+                           "(H units; metres for a physical scene)")
+    p.add_argument("--out", default="bounce-out", metavar="DIR", help="output folder (default bounce-out)")
+    _main._add_cache_flag(p)
+    p.set_defaults(func=_cmd_bounce)
+
+
+def _summary(result, wall_s: float) -> str:
+    bounce = result.bounce
+    rows = [("status", bounce.status), ("message", bounce.message)]
+    rows += [(name, _main._fmt(getattr(bounce, name), 3 if name == "energy_error" else 6)) for name in _ROWS]
+    if bounce.min_pressure_physical is not None:
+        rows.append(("min pressure [Pa]", _main._fmt(bounce.min_pressure_physical, 4)))
+    rows += [
+        ("approach", f"{result.status}, bubble volume {_main._fmt(result.bubble_volume)}"),
+        ("steps", f"{result.steps_accepted} + {bounce.steps_accepted} accepted, "
+                  f"{result.steps_rejected} + {bounce.steps_rejected} rejected"),
+        ("wall time", f"{wall_s:.2f} s"),
+    ]
+    width = max(len(name) for name, _ in rows)
+    return "\n".join(f"  {name:<{width}}  {value}" for name, value in rows)
+
+
+def _stops(args) -> dict:
+    if args.stop_time is not None and args.stop_gap is not None:
+        raise ValueError(f"--stop-time {args.stop_time:g} and --stop-gap {args.stop_gap:g}: give one stop, not both")
+    return dict(until="separation", stop_time=args.stop_time, stop_gap=args.stop_gap)
+
+
+def _cmd_bounce(args) -> int:
+    import ehl_jax
+    from ehl_jax.io import config_to_dict, plot_bounce, versions, write_bounce
+
+    scene = _main._scene(args)
+    grid, config = _main._configs(args)
+    stops = _stops(args)
+    if scene is None:
+        n = _main._exponent(args)
+        stokes = _main.check_positive("stokes", _main.DEFAULT_STOKES if args.stokes is None else args.stokes)
+        ehl_jax.bounce_stop(**stops, config=config)  # bad stops fail here, before any compute
+    else:
+        n = float(scene.n)
+        stokes = float(ehl_jax.scales(scene).stokes)
+    print(f"compiling and running the bounce n={n:g}, St={stokes:.6g}, N={grid.n_cells} "
+          "(first run compiles, ~15-25 s)", flush=True)
+    start = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ehl_jax.QuasiStaticWarning)
+        if scene is None:
+            result = ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, **stops)
+        else:
+            result = ehl_jax.simulate(scene, config=config, grid=grid, **stops)
+    wall_s = time.perf_counter() - start
+    sys.stdout.flush()
+    for warning in caught:
+        print(f"warning: {warning.message}", file=sys.stderr)
+    print(f"done in {wall_s:.2f} s")
+    print(_summary(result, wall_s))
+    out = Path(args.out)
+    extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions(),
+                 stop=dict(kind="separation" if args.stop_time is None and args.stop_gap is None
+                           else "time" if args.stop_time is not None else "gap",
+                           stop_time=args.stop_time, stop_gap=args.stop_gap))
+    json_path, npz_path = write_bounce(result, out, **extra)
+    png_path = plot_bounce(result, out / "summary.png")
+    print(f"wrote {json_path}, {npz_path.name}, {png_path.name}")
+    return 0 if result.bounce.ok else 1
