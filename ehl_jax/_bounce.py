@@ -5,7 +5,8 @@ The approach is the solve of ``_solve`` (the bubble is still measured at V = 0).
 state a second diffrax solve of the same vector field runs with three events:
 
     separated: D rises through the stop gap (D(0) by default, where V0 was imposed): e = V / V0;
-    captured: V falls back through 0 before that: e = 0;
+    captured: V falls back through 0 before that, or the body stalls (V < STALL_SPEED at t_max,
+        short of the stop): e = 0;
     contact: min h falls to the contact floor (the film would close).
 
 ``BounceStop`` chooses the stop: at D(0) (``separation``), at a fixed gap, or at a fixed time
@@ -21,6 +22,8 @@ their events.
 
 from __future__ import annotations
 
+import math
+
 import diffrax as dfx
 import equinox as eqx
 import jax
@@ -34,17 +37,29 @@ from ._status import Status
 from ._types import Scalar
 
 __all__ = ["BounceStop", "BounceTrajectory", "BounceObservables", "solve_bounce", "bounce_observables",
-           "STOP_KINDS"]
+           "bounce_trajectory", "traced_stop", "STOP_KINDS"]
 
 STOP_KINDS = ("separation", "gap", "time")
 
+# below this speed (in V0) at t_max, still short of the stop gap, the body has stalled in the
+# film: the drag-only tail decays V without ever reversing it (measured: n = 2, St = 6 and 7
+# reach 2e-6 and 8e-4 at t = 30), so it counts as captured, e = 0
+STALL_SPEED = 1e-2
+
 
 class BounceStop(eqx.Module):
-    """Where the bounce ends: ``kind`` 'separation' (D back at D(0)), 'gap' (D back at
-    ``value``, in H) or 'time' (t = ``value`` from the start of the run, in T)."""
+    """Where the bounce ends: when D rises back through ``gap`` (H; NaN, the default: D(0),
+    separation) or at ``time`` (T from the start of the run; inf, the default: no time stop).
+    Both are traced: every stop runs the same compiled program. ``kind`` names which it is."""
 
-    kind: str = eqx.field(static=True, default="separation")
-    value: float = 0.0
+    gap: float = float("nan")
+    time: float = float("inf")
+
+    @property
+    def kind(self) -> str:
+        if math.isfinite(float(self.time)):
+            return "time"
+        return "separation" if math.isnan(float(self.gap)) else "gap"
 
 
 class BounceTrajectory(eqx.Module):
@@ -116,17 +131,15 @@ def _bounce_event() -> dfx.Event:
 
 
 def _stop_gap(stop: BounceStop, config: SolverConfig):
-    if stop.kind == "gap":
-        return jnp.asarray(stop.value, dtype=jnp.float64)
-    if stop.kind == "separation":
-        return jnp.asarray(config.initial_position, dtype=jnp.float64)
-    return jnp.asarray(jnp.inf)  # a fixed-time stop: no gap event
+    """The gap the separation event watches: D(0), the stop gap, or none (inf) for a time stop."""
+    gap = jnp.where(jnp.isnan(stop.gap), config.initial_position, stop.gap)
+    return jnp.where(jnp.isfinite(stop.time), jnp.inf, gap)
 
 
 def _bounce_status(sol, stop: BounceStop, t_end, t1) -> jax.Array:
     separated, captured, _ = sol.event_mask
-    reached = Status.stopped if stop.kind == "time" else Status.max_time
-    event = jnp.where(separated, Status.stopped if stop.kind == "gap" else Status.separated,
+    reached = jnp.where(jnp.isfinite(stop.time), Status.stopped, Status.max_time)
+    event = jnp.where(separated, jnp.where(jnp.isnan(stop.gap), Status.separated, Status.stopped),
                       jnp.where(captured, Status.captured, Status.contact))
     return jnp.where(
         sol.result == dfx.RESULTS.event_occurred,
@@ -143,9 +156,12 @@ def _field(model, forcing):
     return lambda y: vector_field(0.0, y, (forcing, model))
 
 
-def _bounce(forcing: Forcing, model: Discretisation, config: SolverConfig, stop: BounceStop) -> BounceTrajectory:
+def bounce_trajectory(forcing: Forcing, model: Discretisation, config: SolverConfig, stop: BounceStop) \
+        -> BounceTrajectory:
+    """The approach and the bounce (traced: call it inside jit, or use ``solve_bounce``)."""
     first, step_times_1, step_states_1 = approach(forcing, model, config, save_steps=True)
-    t_max = config.t_max if stop.kind != "time" else jnp.minimum(config.t_max, stop.value)
+    timed = jnp.isfinite(stop.time)
+    t_max = jnp.minimum(config.t_max, stop.time)
     t0 = first.t_end
     # a stop time at or before rebound onset: a zero-length bounce, reported as not reached
     t1 = jnp.maximum(t_max, t0)
@@ -160,8 +176,11 @@ def _bounce(forcing: Forcing, model: Discretisation, config: SolverConfig, stop:
     gaps = jax.vmap(lambda y: jnp.min(gap(split_state(y), forcing)))(jnp.where(valid[:, None], step_states, 1.0))
     lowest = jnp.min(jnp.where(valid, gaps, jnp.inf))
     code = checked_status(_bounce_status(sol, stop, t_end, t1), end_state, t_end, lowest)
+    stalled = ((code == Status.max_time) & ~timed & (end_state[-2] < STALL_SPEED)
+               & (end_state[-3] < stop_gap))
+    code = jnp.where(stalled, Status.captured, code)
     code = jnp.where(first.status == Status.rebound, code, first.status)
-    code = jnp.where((stop.kind == "time") & (t_max <= t0) & (first.status == Status.rebound), Status.max_time, code)
+    code = jnp.where(timed & (t_max <= t0) & (first.status == Status.rebound), Status.max_time, code)
     return BounceTrajectory(
         approach=first,
         approach_step_times=step_times_1,
@@ -180,14 +199,18 @@ def _bounce(forcing: Forcing, model: Discretisation, config: SolverConfig, stop:
 
 @eqx.filter_jit
 def _bounce_compiled(forcing, model, config, stop):
-    return _bounce(forcing, model, config, stop)
+    return bounce_trajectory(forcing, model, config, stop)
 
 
 def solve_bounce(forcing: Forcing, model: Discretisation, config: SolverConfig, stop: BounceStop = BounceStop()) \
         -> BounceTrajectory:
     """Approach, then bounce to ``stop`` (jit-compiled; tolerances and the stop value traced)."""
-    stop = BounceStop(stop.kind, jnp.asarray(stop.value, dtype=jnp.float64))
-    return _bounce_compiled(forcing, model, traced_config(config), stop)
+    return _bounce_compiled(forcing, model, traced_config(config), traced_stop(stop))
+
+
+def traced_stop(stop: BounceStop) -> BounceStop:
+    """The stop with its value as a float64 array (traced under jit: no recompilation)."""
+    return BounceStop(jnp.asarray(stop.gap, dtype=jnp.float64), jnp.asarray(stop.time, dtype=jnp.float64))
 
 
 # --- locating crossings between accepted steps -------------------------------------------------

@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._bounce import BounceStop, bounce_observables, bounce_trajectory, traced_stop
 from ._checks import check_config, check_positive
 from ._discretise import GridConfig, discretise
 from ._dynamics import Discretisation, profile_forcing
@@ -35,9 +36,9 @@ from ._scales import Scene, scales
 from ._simulate import check_scene
 from ._smooth import Smoothing
 from ._solve import SolverConfig, solve, traced_config
-from ._status import Status
+from ._status import BOUNCE_SUCCESSES, Status
 
-__all__ = ["DimensionlessScene", "GradientResult", "OBJECTIVES", "SCENE_FIELDS", "DIMENSIONLESS_FIELDS",
+__all__ = ["DimensionlessScene", "GradientResult", "OBJECTIVES", "BOUNCE_OBJECTIVES", "bounce_for", "SCENE_FIELDS", "DIMENSIONLESS_FIELDS",
            "value_and_grad", "value_and_grad_dimensionless", "gradient_config", "objective_function", "parameter_path"]
 
 SCENE_FIELDS = ("n", "k", "approach_speed", "mass", "e_star", "viscosity")
@@ -54,7 +55,14 @@ OBJECTIVES: dict[str, str] = {
     "h_min": "h_min_smooth",
     "t_end": "t_end",
     "u_center": "u_center",
+    # the bounce's (docs/model.md section 19): these run on past rebound to separation
+    "restitution": "bounce.restitution",
+    "contact_time": "bounce.contact_time",
+    "peak_velocity": "bounce.peak_velocity",
+    "min_pressure": "bounce.min_pressure",
 }
+
+BOUNCE_OBJECTIVES = tuple(name for name, field in OBJECTIVES.items() if field.startswith("bounce."))
 
 
 # one reader object per name, built once: the jitted gradient takes the objective as a static
@@ -80,7 +88,7 @@ class GradientResult(eqx.Module):
 
     @property
     def ok(self) -> bool:
-        return self.status in ("rebound", "contact")
+        return self.status in ("rebound", "contact") or Status[self.status] in BOUNCE_SUCCESSES
 
 
 def objective_function(objective) -> Callable[[Observables], jax.Array]:
@@ -163,8 +171,9 @@ def _differentiate(fn, params: dict, forward: bool):
     return value, grads, status
 
 
-def _evaluate(objective, scene, model, config, smoothing, threshold):
-    """(objective(observables), status) of a Scene or a DimensionlessScene."""
+def _evaluate(objective, scene, model, config, smoothing, threshold, stop=None):
+    """(objective(observables), status) of a Scene or a DimensionlessScene; with a bounce
+    ``stop`` the run goes on past rebound and the observables carry the bounce's."""
     if isinstance(scene, Scene):
         sc = scales(scene)
         stokes = sc.stokes
@@ -172,48 +181,64 @@ def _evaluate(objective, scene, model, config, smoothing, threshold):
     else:
         sc, stokes = None, scene.stokes
     forcing = profile_forcing(model, scene.profile, stokes, sc)
-    trajectory = solve(forcing, model, config)
-    return objective(observe(trajectory, forcing, model, sc, smoothing, threshold)), trajectory.status
+    if stop is None:
+        trajectory = solve(forcing, model, config)
+        return objective(observe(trajectory, forcing, model, sc, smoothing, threshold)), trajectory.status
+    bounce = bounce_trajectory(forcing, model, config, stop)
+    observables = observe(bounce.approach, forcing, model, sc, smoothing, threshold)
+    observables = dataclasses.replace(observables, bounce=bounce_observables(bounce, forcing, model))
+    return objective(observables), bounce.status
 
 
 @eqx.filter_jit
-def _value_and_grad(objective, params, paths, scene, model, config, smoothing, threshold):
+def _value_and_grad(objective, params, paths, scene, model, config, smoothing, threshold, stop=None):
     names = tuple(paths)  # paths: {name: attribute path}; jax reorders dicts, so match by name
 
     def fn(p):
         replaced = eqx.tree_at(lambda s: [_get(s, paths[name]) for name in names], scene, [p[name] for name in names])
-        return _evaluate(objective, replaced, model, config, smoothing, threshold)
+        return _evaluate(objective, replaced, model, config, smoothing, threshold, stop)
 
     return _differentiate(fn, params, _forward(config))
 
 
-def _package(value, grads, status) -> GradientResult:
+def _package(value, grads, status, bounce: bool = False) -> GradientResult:
     status = Status(int(status))
     nan = float("nan")
+    ok = status in BOUNCE_SUCCESSES if bounce else status.ok
 
     def number(v):
         v = np.asarray(v, dtype=np.float64)
-        if not status.ok:
+        if not ok:
             v = np.full_like(v, nan)
         return float(v) if v.ndim == 0 else v
 
     gradient = {k: number(v) for k, v in grads.items()}
-    return GradientResult(float(value) if status.ok else nan, gradient, status.name, status.message)
+    return GradientResult(float(value) if ok else nan, gradient, status.name, status.message)
 
 
 def _as_arrays(tree):
     return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=jnp.float64), tree)
 
 
-def _differentiable(objective, scene, wrt, model, config, smoothing, threshold) -> GradientResult:
+def bounce_for(objective, bounce: BounceStop | None) -> BounceStop | None:
+    """The bounce stop of a gradient: the one given, or separation for a bounce objective."""
+    if bounce is None and isinstance(objective, str) and objective in BOUNCE_OBJECTIVES:
+        bounce = BounceStop()
+    if bounce is not None and not isinstance(bounce, BounceStop):
+        raise ValueError(f"bounce={bounce!r}: must be an ehl_jax.BounceStop (or None)")
+    return None if bounce is None else traced_stop(bounce)
+
+
+def _differentiable(objective, scene, wrt, model, config, smoothing, threshold, bounce=None) -> GradientResult:
     names, paths = _check_wrt(scene, wrt)
     scene = _as_arrays(scene)
     params = {name: _get(scene, path) for name, path in zip(names, paths)}
+    stop = bounce_for(objective, bounce)
     value, grads, status = _value_and_grad(
         objective_function(objective), params, dict(zip(names, paths)), scene, model, gradient_config(config),
-        smoothing, threshold
+        smoothing, threshold, stop
     )
-    return _package(value, {name: grads[name] for name in names}, status)  # in the order asked
+    return _package(value, {name: grads[name] for name in names}, status, stop is not None)  # in the order asked
 
 
 def scene_model(scene, grid: GridConfig | None = None) -> Discretisation:
@@ -235,6 +260,7 @@ def value_and_grad(
     model: Discretisation | None = None,
     smoothing: Smoothing = Smoothing(),
     contact_threshold: float | None = None,
+    bounce: BounceStop | None = None,
 ) -> GradientResult:
     """Objective of a scene and its gradient with respect to the parameters ``wrt``.
 
@@ -247,9 +273,12 @@ def value_and_grad(
     1e-3 H) or [H] (dimensionless) below which the smooth contact area counts. model: a
     prebuilt discretisation, to keep the grid fixed across calls (finite differences, sweeps).
     The scene's numbers become float64 arrays, so new values reuse the compiled program.
+    bounce: a ``BounceStop`` to run on past rebound (the bounce objectives "restitution",
+    "contact_time", "peak_velocity", "min_pressure" default to ``BounceStop()``, separation at
+    D(0)); its value is in the solver's units (H or T).
     """
     model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
-    return _differentiable(objective, scene, wrt, model, config, smoothing, threshold)
+    return _differentiable(objective, scene, wrt, model, config, smoothing, threshold, bounce)
 
 
 def _model_and_threshold(scene, grid, model, contact_threshold):
@@ -264,20 +293,22 @@ def _model_and_threshold(scene, grid, model, contact_threshold):
 
 
 @eqx.filter_jit
-def _value(objective, scene, model, config, smoothing, threshold):
-    return _evaluate(objective, scene, model, config, smoothing, threshold)
+def _value(objective, scene, model, config, smoothing, threshold, stop=None):
+    return _evaluate(objective, scene, model, config, smoothing, threshold, stop)
 
 
 def objective_value(objective, scene, *, config: SolverConfig | None = None, grid: GridConfig | None = None,
                     model: Discretisation | None = None, smoothing: Smoothing = Smoothing(),
-                    contact_threshold: float | None = None) -> tuple[float, Status]:
+                    contact_threshold: float | None = None, bounce: BounceStop | None = None) -> tuple[float, Status]:
     """(value, status) of the objective of ``value_and_grad`` without its derivative (a forward
     run: what the central differences of ``check_gradient`` evaluate); NaN for a failed run."""
     model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
+    stop = bounce_for(objective, bounce)
     value, status = _value(objective_function(objective), _as_arrays(scene), model, gradient_config(config),
-                           smoothing, threshold)
+                           smoothing, threshold, stop)
     status = Status(int(status))
-    return (float(value) if status.ok else float("nan")), status
+    ok = status in BOUNCE_SUCCESSES if stop is not None else status.ok
+    return (float(value) if ok else float("nan")), status
 
 
 def value_and_grad_dimensionless(
@@ -291,6 +322,7 @@ def value_and_grad_dimensionless(
     model: Discretisation | None = None,
     smoothing: Smoothing = Smoothing(),
     contact_threshold: float = DEFAULT_CONTACT_THRESHOLD,
+    bounce: BounceStop | None = None,
 ) -> GradientResult:
     """Objective of the dimensionless problem (a PowerLaw or its n, St) and its gradient in n
     and/or St (``value_and_grad`` of a ``DimensionlessScene``)."""
@@ -303,4 +335,4 @@ def value_and_grad_dimensionless(
         raise ValueError(f"n={type(profile).__name__}: a dimensionless run takes a PowerLaw or its exponent n")
     scene = DimensionlessScene(profile, jnp.asarray(check_positive("stokes", stokes), dtype=jnp.float64))
     return value_and_grad(objective, scene, names, config=config, grid=grid, model=model, smoothing=smoothing,
-                          contact_threshold=contact_threshold)
+                          contact_threshold=contact_threshold, bounce=bounce)

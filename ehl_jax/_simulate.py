@@ -68,13 +68,13 @@ def bounce_stop(until: str = "rebound", stop_time=None, stop_gap=None,
         value = check_finite("stop_time", stop_time)
         if value <= 0:
             raise ValueError(f"stop_time={stop_time!r}: must be > 0 (time from the start of the run, in T)")
-        return BounceStop("time", value)
+        return BounceStop(time=value)
     if stop_gap is not None:
         value = check_finite("stop_gap", stop_gap)
         if not value > start:
             raise ValueError(f"stop_gap={stop_gap!r}: must be above the start position D(0) = {start:g} "
                              "(the bounce ends when D rises back through it)")
-        return BounceStop("gap", value)
+        return BounceStop(gap=value)
     return BounceStop() if until == "separation" else None
 
 

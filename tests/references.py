@@ -54,3 +54,20 @@ def dry_impact_by_ode(n, force_constant):
     turn.direction = -1
     sol = integrate.solve_ivp(rhs, (0, 10), [0.0, 1.0], events=turn, rtol=1e-11, atol=1e-13)
     return sol.y_events[0][0][0], sol.t_events[0][0]
+
+
+def hertz_contact_time():
+    """Dry Hertz impact of the paraboloid (n = 2) in solver units: delta'' = -(4/3) delta^(3/2)
+    from delta = 0, delta' = 1 lasts t_c = 2 delta_max (2/5) B(2/5, 1/2), delta_max = (15/16)^(2/5)
+    (energy: delta'^2/2 + (8/15) delta^(5/2) = 1/2; the classical 2.87 (m^2/(R E*^2 V0))^(1/5))."""
+    return 2.0 * (15 / 16) ** 0.4 * 0.4 * special.beta(0.4, 0.5)
+
+
+def rigid_paraboloid_tail(position, stokes, r_out):
+    """G(D) of the drag-only tail of a rigid paraboloid h = D + r^2/2 whose film ends at r_out:
+    the Reynolds force 4 int p r dr = -(V/St) (r_out^2/2)^2 / (D (D + r_out^2/2)^2) gives
+    dV/dD = -1/(St D (1 + a D)^2), a = 2/r_out^2, so V(D2) - V(D1) = -(G(D2) - G(D1))/St with
+    G(D) = ln(D/(1 + a D)) + 1/(1 + a D) (docs/model.md section 19)."""
+    a = 2.0 / r_out**2
+    d = np.asarray(position, dtype=float)
+    return (np.log(d / (1 + a * d)) + 1 / (1 + a * d)) / stokes

@@ -46,6 +46,10 @@ OBJECTIVES = (
     "h_min",
     "t_end",
     "u_center",
+    "restitution",
+    "contact_time",
+    "peak_velocity",
+    "min_pressure",
 )
 SCENE_FIELDS = ("n", "k", "approach_speed", "mass", "e_star", "viscosity")
 DIMENSIONLESS_FIELDS = ("n", "stokes")
