@@ -45,6 +45,7 @@ __all__ = [
     "Scene",
     "SimulationResult",
     "BounceResult",
+    "FilmValidityWarning",
     "BounceSeries",
     "BounceStop",
     "Smoothing",
@@ -77,6 +78,8 @@ __all__ = [
     "scenes",
     "simulate",
     "bounce_stop",
+    "film_validity",
+    "outer_film_check",
     "simulate_dimensionless",
     "smooth_bubble_volume",
     "smooth_contact_area",
@@ -137,6 +140,9 @@ _LAZY = {
     "BounceSeries": ("_results", "BounceSeries"),
     "BounceStop": ("_bounce", "BounceStop"),
     "bounce_stop": ("_simulate", "bounce_stop"),
+    "FilmValidityWarning": ("_simulate", "FilmValidityWarning"),
+    "film_validity": ("_simulate", "film_validity"),
+    "outer_film_check": ("_simulate", "outer_film_check"),
     "AbstractRosenbrock": ("_rosenbrock", "AbstractRosenbrock"),
     "Rodas4": ("_rosenbrock", "Rodas4"),
     "Rodas5P": ("_rosenbrock", "Rodas5P"),
@@ -207,7 +213,15 @@ if TYPE_CHECKING:
     from ._results import BounceResult, BounceSeries, SimulationResult, TimeSeries  # noqa: E402
     from ._rosenbrock import AbstractRosenbrock, Rodas4, Rodas5P  # noqa: E402
     from ._scales import Scales, Scene, quasi_static_phi, scales  # noqa: E402
-    from ._simulate import bounce_stop, simulate, simulate_dimensionless, solver_from_name  # noqa: E402
+    from ._simulate import (  # noqa: E402
+        FilmValidityWarning,
+        bounce_stop,
+        film_validity,
+        outer_film_check,
+        simulate,
+        simulate_dimensionless,
+        solver_from_name,
+    )
     from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area  # noqa: E402
     from ._solve import SolverConfig, Trajectory, default_solver, power_law_forcing, solve, solve_compiled, traced_config  # noqa: E402
     from ._status import Status  # noqa: E402

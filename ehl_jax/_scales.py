@@ -29,8 +29,9 @@ class Scene(eqx.Module):
     profile: the tip (an ``AbstractProfile``; ``Scene(n=..., k=...)`` builds ``PowerLaw(n, k)``);
     approach_speed V0 [m/s]; mass m [kg]; e_star E* = E/(1 - nu^2) [Pa]; viscosity eta [Pa s];
     optional density rho [kg/m^3] and Poisson ratio nu of the solid, used only for the
-    quasi-static check phi. ``n`` and ``k`` read the profile's reference power law, which sets
-    the scales (docs/model.md section 3).
+    quasi-static check phi; optional body_radius [m], the radius of the body, which ends its
+    film (the grid's outer radius R_out = body_radius / L instead of 6, docs/model.md section 19).
+    ``n`` and ``k`` read the profile's reference power law, which sets the scales (section 3).
     """
 
     profile: AbstractProfile
@@ -40,9 +41,10 @@ class Scene(eqx.Module):
     viscosity: Scalar
     density: Scalar | None = None
     poisson: float = 0.5
+    body_radius: Scalar | None = None
 
     def __init__(self, profile: AbstractProfile | None = None, approach_speed=None, mass=None, e_star=None,
-                 viscosity=None, density=None, poisson=0.5, *, n=None, k=None):
+                 viscosity=None, density=None, poisson=0.5, *, n=None, k=None, body_radius=None):
         if profile is None:
             if n is None or k is None:
                 raise ValueError("Scene: give profile=..., or n and k for the power law r^n / (2k)")
@@ -62,6 +64,7 @@ class Scene(eqx.Module):
         self.viscosity = viscosity
         self.density = density
         self.poisson = poisson
+        self.body_radius = body_radius
 
     @property
     def n(self) -> Scalar:

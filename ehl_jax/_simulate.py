@@ -28,9 +28,28 @@ __all__ = [
     "check_scene",
     "bounce_stop",
     "UNTIL",
+    "FilmValidityWarning",
+    "film_validity",
+    "outer_film_check",
+    "OUTER_FILM_EXPONENT",
 ]
 
+# below this exponent the outer film's drag grows like R_out^(4 - 3n) (docs/model.md section 19)
+OUTER_FILM_EXPONENT = 4.0 / 3.0
+
 UNTIL = ("rebound", "separation")
+
+AMBIENT_PRESSURE = 101325.0  # Pa
+# below this viscosity [Pa s] the film is taken for a gas (air 1.8e-5; water 1e-3, the thinnest
+# common liquids about 2e-4)
+GAS_VISCOSITY = 1e-4
+# the incompressible film ignores the gas's compressibility: P / p_atm above this is outside it
+GAS_PRESSURE_RATIO = 0.1
+
+
+class FilmValidityWarning(UserWarning):
+    """The film leaves the incompressible, intact model: a gas film compressed by more than
+    GAS_PRESSURE_RATIO of p_atm, or a liquid film whose suction exceeds p_atm (it would cavitate)."""
 
 SOLVER_NAMES = {
     "kvaerno5": default_solver,
@@ -157,12 +176,69 @@ def simulate(
     scene_scales = scales(scene)
     stokes = float(scene_scales.stokes)
     config = config or SolverConfig()
+    grid = body_grid(scene, grid or GridConfig(), scene_scales)
     stop = bounce_stop(until,
                        None if stop_time is None else _ratio("stop_time", stop_time, scene_scales.time),
                        None if stop_gap is None else _ratio("stop_gap", stop_gap, scene_scales.height),
                        config)
-    return _run(scene.profile, stokes, config, grid or GridConfig(), model, scene_scales, stop)
+    result = _run(scene.profile, stokes, config, grid, model, scene_scales, stop)
+    _warn_validity(scene, result)
+    return result
+
+
+def body_grid(scene: Scene, grid: GridConfig, scene_scales) -> GridConfig:
+    """The grid with R_out = body_radius / L when the scene gives the body's radius."""
+    if scene.body_radius is None:
+        return grid
+    r_out = check_positive("body_radius", scene.body_radius) / float(scene_scales.radius)
+    if r_out <= 1.0:
+        raise ValueError(f"body_radius={float(scene.body_radius):g} m: must exceed the contact scale "
+                         f"L = {float(scene_scales.radius):.3g} m (R_out = {r_out:.3g} L)")
+    return dataclasses.replace(grid, r_out=r_out)
+
+
+def film_validity(scene: Scene, result: SimulationResult) -> dict:
+    """The numbers that say whether the film model holds (docs/model.md section 19): P / p_atm
+    (compressibility, for a gas), the bounce's suction |p_min| P / p_atm (cavitation, for a
+    liquid: it holds at most p_atm - p_v), and whether the film is taken for a gas."""
+    pressure_scale = float(result.scales.pressure)
+    suction = None
+    if result.bounce is not None and result.bounce.ok:
+        suction = max(0.0, -result.bounce.min_pressure) * pressure_scale / AMBIENT_PRESSURE
+    return dict(gas=float(scene.viscosity) < GAS_VISCOSITY, pressure_over_ambient=pressure_scale / AMBIENT_PRESSURE,
+                suction_over_ambient=suction)
+
+
+def _warn_validity(scene: Scene, result: SimulationResult) -> None:
+    validity = film_validity(scene, result)
+    if validity["gas"] and validity["pressure_over_ambient"] > GAS_PRESSURE_RATIO:
+        warnings.warn(f"gas film (viscosity {float(scene.viscosity):.3g} Pa s): P / p_atm = "
+                      f"{validity['pressure_over_ambient']:.3g} > {GAS_PRESSURE_RATIO}: the gas is compressed; "
+                      "the incompressible film does not hold", FilmValidityWarning, stacklevel=3)
+    suction = validity["suction_over_ambient"]
+    if not validity["gas"] and suction is not None and suction > 1.0:
+        warnings.warn(f"liquid film: the suction |p_min| = {suction:.3g} p_atm exceeds p_atm - p_v; the film "
+                      "would cavitate, which the intact film does not model", FilmValidityWarning, stacklevel=3)
 
 
 def _ratio(name: str, value, unit) -> float:
     return check_finite(name, value) / float(unit)
+
+
+def outer_film_check(result: SimulationResult, rerun, r_out: float, factor: float = 1.5) -> dict:
+    """How much the outer radius moves a result: ``rerun(r_out)`` (a run of the same scene with
+    R_out = r_out) at ``factor`` times ``r_out``, against ``result``. Returns r_out, the larger
+    radius, and the relative changes of t_end and the bubble volume (and the absolute change of
+    e for a bounce). For n < 4/3 the outer film's drag grows like R_out^(4 - 3n): there the
+    body's size is physics (give Scene.body_radius)."""
+    other = rerun(factor * r_out)
+
+    def relative(a, b):
+        return abs(b - a) / abs(a) if a else abs(b - a)
+
+    out = dict(r_out=r_out, r_out_larger=factor * r_out, t_end_change=relative(result.t_end, other.t_end),
+               bubble_volume_change=abs(other.bubble_volume - result.bubble_volume))
+    if result.bounce is not None and other.bounce is not None:
+        out["restitution_change"] = abs(other.bounce.restitution - result.bounce.restitution)
+        out["larger_status"] = other.bounce.status
+    return out

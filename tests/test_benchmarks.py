@@ -27,6 +27,7 @@ SCRIPTS = {
     "auto_resolution": "auto_resolution.json",
     "jacobian": "jacobian.json",
     "rosenbrock": "rosenbrock.json",
+    "restitution": "restitution.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -45,7 +46,7 @@ def _load(name):
 
 
 # quick presets over about a minute on the 2-core machine: in the slow run (pytest -m slow)
-SLOW = {"rosenbrock"}
+SLOW = {"rosenbrock", "restitution"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SCRIPTS)])

@@ -17,7 +17,8 @@ GRID = GridConfig(n_cells=64)  # one compiled bounce for the whole module
 
 def bounce(stokes, n=2.0, **kwargs):
     kwargs.setdefault("until", "separation")
-    return ehl_jax.simulate_dimensionless(n, stokes, grid=GRID, **kwargs)
+    kwargs.setdefault("grid", GRID)
+    return ehl_jax.simulate_dimensionless(n, stokes, **kwargs)
 
 
 @pytest.fixture(scope="module")
@@ -173,3 +174,36 @@ def test_cli_bounce_physical_scene(tmp_path):
     data = strict_json(out / "result.json")
     assert code == 0 and data["ok"] and data["min_pressure_physical"] < 0
     assert data["approach"]["scales"]["pressure"] > 0
+
+
+def test_film_validity_warns_with_the_numbers():
+    water = ehl_jax.Scene(**SCENE)  # P = 2.1 p_atm: the suction exceeds what water holds
+    with pytest.warns(ehl_jax.FilmValidityWarning, match=r"suction \|p_min\| = 1.5\d* p_atm"):
+        result = ehl_jax.simulate(water, grid=GRID, until="separation")
+    validity = ehl_jax.film_validity(water, result)
+    sc = ehl_jax.scales(water)
+    expected = -result.bounce.min_pressure * float(sc.pressure) / 101325.0
+    assert not validity["gas"] and validity["suction_over_ambient"] == pytest.approx(expected, rel=1e-12)
+    air = ehl_jax.Scene(n=2.0, k=0.0071, approach_speed=0.05, mass=1.5e-3, e_star=1.3e6, viscosity=1.8e-5)
+    with pytest.warns(ehl_jax.FilmValidityWarning, match=r"gas film .* P / p_atm = 0.78"):
+        ehl_jax.simulate(air, grid=GRID)
+
+
+def test_body_radius_sets_the_outer_radius():
+    scene = ehl_jax.Scene(**SCENE)
+    radius = float(ehl_jax.scales(scene).radius)
+    sized = ehl_jax.simulate(ehl_jax.Scene(**SCENE, body_radius=9 * radius), grid=GRID)
+    wide = ehl_jax.simulate(scene, grid=GridConfig(n_cells=64, r_out=9.0))
+    assert sized.bubble_volume == wide.bubble_volume and sized.t_end == wide.t_end
+    with pytest.raises(ValueError, match="body_radius=.*must exceed the contact scale"):
+        ehl_jax.simulate(ehl_jax.Scene(**SCENE, body_radius=0.5 * radius), grid=GRID)
+
+
+def test_outer_film_check_of_a_paraboloid_is_small(st1000):
+    def rerun(r_out):
+        return bounce(1000.0, grid=GridConfig(n_cells=64, r_out=r_out))
+
+    check = ehl_jax.outer_film_check(st1000, rerun, 6.0)
+    # n = 2: the outer film's drag decays like 1/D; 1.5 R_out moves e by 1e-4-ish, far below 1 %
+    assert check["larger_status"] == "separated"
+    assert check["restitution_change"] < 1e-2 and check["t_end_change"] < 1e-2

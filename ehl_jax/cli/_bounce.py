@@ -40,6 +40,9 @@ def add_bounce(sub) -> None:
     stop.add_argument("--stop-gap", type=float, metavar="D",
                       help="stop when the tip position rises through D, above the start D(0) "
                            "(H units; metres for a physical scene)")
+    p.add_argument("--accuracy", type=float, default=0.01,
+                   help="for n < 4/3 without --body-radius: warn when 1.5 x R_out moves e by more than this "
+                        "(default 0.01)")
     p.add_argument("--out", default="bounce-out", metavar="DIR", help="output folder (default bounce-out)")
     _main._add_cache_flag(p)
     p.set_defaults(func=_cmd_bounce)
@@ -67,6 +70,33 @@ def _stops(args) -> dict:
     return dict(until="separation", stop_time=args.stop_time, stop_gap=args.stop_gap)
 
 
+def _outer_film(args, scene, n, stokes, grid, config, stops, result):
+    """For n < 4/3 (and no body radius): rerun at 1.5 R_out and warn if e moves beyond --accuracy."""
+    import dataclasses
+
+    import ehl_jax
+
+    if n >= 4.0 / 3.0 or (scene is not None and scene.body_radius is not None) or not result.bounce.ok:
+        return None
+
+    def rerun(r_out):
+        wider = dataclasses.replace(grid, r_out=r_out)
+        if scene is None:
+            return ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=wider, **stops)
+        return ehl_jax.simulate(scene, config=config, grid=wider, **stops)
+
+    print(f"n = {n:g} < 4/3: rerunning at 1.5 x R_out (the outer film's drag grows like R_out^(4 - 3n))", flush=True)
+    check = ehl_jax.outer_film_check(result, rerun, float(grid.r_out))
+    change = check.get("restitution_change", float("nan"))
+    if change != change:  # NaN: the wider run did not end well
+        print(f"warning: the rerun at R_out = {check['r_out_larger']:g} L ended in {check['larger_status']}: "
+              "the R_out effect on e is not bounded; give --body-radius", file=sys.stderr)
+    elif change > args.accuracy:
+        print(f"warning: R_out {check['r_out']:g} -> {check['r_out_larger']:g} L moves e by {change:.3g} "
+              f"> --accuracy {args.accuracy:g}: the body's size is physics here; give --body-radius", file=sys.stderr)
+    return check
+
+
 def _cmd_bounce(args) -> int:
     import ehl_jax
     from ehl_jax.io import config_to_dict, plot_bounce, versions, write_bounce
@@ -86,6 +116,7 @@ def _cmd_bounce(args) -> int:
     start = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ehl_jax.QuasiStaticWarning)
+        warnings.simplefilter("always", ehl_jax.FilmValidityWarning)
         if scene is None:
             result = ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, **stops)
         else:
@@ -96,11 +127,16 @@ def _cmd_bounce(args) -> int:
         print(f"warning: {warning.message}", file=sys.stderr)
     print(f"done in {wall_s:.2f} s")
     print(_summary(result, wall_s))
+    check = _outer_film(args, scene, n, stokes, grid, config, stops, result)
     out = Path(args.out)
     extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions(),
                  stop=dict(kind="separation" if args.stop_time is None and args.stop_gap is None
                            else "time" if args.stop_time is not None else "gap",
                            stop_time=args.stop_time, stop_gap=args.stop_gap))
+    if scene is not None:
+        extra["validity"] = ehl_jax.film_validity(scene, result)
+    if check is not None:
+        extra["outer_film_check"] = check
     json_path, npz_path = write_bounce(result, out, **extra)
     png_path = plot_bounce(result, out / "summary.png")
     print(f"wrote {json_path}, {npz_path.name}, {png_path.name}")

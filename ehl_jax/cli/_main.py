@@ -65,7 +65,8 @@ PHYSICAL_FLAGS = (
     ("--e-star", "e_star", "e_star"),
     ("--eta", "eta", "viscosity"),
 )
-OPTIONAL_PHYSICAL_FLAGS = (("--density", "density", "density"), ("--poisson", "poisson", "poisson"))
+OPTIONAL_PHYSICAL_FLAGS = (("--density", "density", "density"), ("--poisson", "poisson", "poisson"),
+                           ("--body-radius", "body_radius", "body_radius"))
 _NEEDED = " ".join(flag for flag, _, _ in PHYSICAL_FLAGS)
 
 DEFAULT_GRADIENT_OUT = "runs/gradient"
@@ -130,6 +131,8 @@ def _add_point(p) -> None:
     phys.add_argument("--eta", type=float, help="film viscosity [Pa s]")
     phys.add_argument("--density", type=float, help="solid density [kg/m^3], for the quasi-static check phi")
     phys.add_argument("--poisson", type=float, help="Poisson ratio of the solid, for phi (default 0.5)")
+    phys.add_argument("--body-radius", type=float,
+                      help="radius of the body [m]: its film ends there (R_out = radius / L; default 6 L)")
 
 
 def _add_numerics(p):
@@ -395,6 +398,8 @@ def _solid(args) -> dict:
         if not (math.isfinite(args.poisson) and -1.0 < args.poisson <= 0.5):
             raise ValueError(f"poisson={args.poisson!r}: must lie in (-1, 0.5]")
         fields["poisson"] = args.poisson
+    if getattr(args, "body_radius", None) is not None:
+        fields["body_radius"] = check_positive("body_radius", args.body_radius)
     return fields
 
 

@@ -96,7 +96,7 @@ def versions() -> dict[str, str | None]:
 def scene_to_dict(scene) -> dict:
     """The fields of a Scene (SI units), the profile as its reference power law's n and k
     (``scene_to_settings`` keeps the profile itself)."""
-    names = ("n", "k", "approach_speed", "mass", "e_star", "viscosity", "density", "poisson")
+    names = ("n", "k", "approach_speed", "mass", "e_star", "viscosity", "density", "poisson", "body_radius")
     return {name: _jsonable(getattr(scene, name)) for name in names}
 
 
