@@ -211,15 +211,25 @@ def test_outer_film_check_of_a_paraboloid_is_small(st1000):
 
 @pytest.mark.slow
 def test_restitution_converges_in_cells_tolerance_outer_radius_and_start():
-    """e at n = 2, St = 100 under refinement: the changes shrink with the cells and the tolerance,
-    and R_out x 1.5 and D(0) = 1.5 move it by less than 1 %."""
+    """e at n = 2, St = 100 under refinement: the changes shrink with the cells, the tolerance
+    barely matters, and R_out x 1.5 and D(0) = 1.5 move it by less than 1 %."""
     def e(cells=64, **config):
         grid = GridConfig(n_cells=cells, r_out=config.pop("r_out", 6.0))
         return bounce(100.0, grid=grid, config=SolverConfig(**config)).bounce.restitution
 
     by_cells = [e(cells) for cells in (48, 96, 192)]
     assert abs(by_cells[2] - by_cells[1]) < abs(by_cells[1] - by_cells[0])
+    # the tolerance is not what limits e: 1e-4 to 1e-6 move it by 1e-6 (measured), below the grid's 1e-3
     by_tolerance = [e(rtol=tol, atol=tol) for tol in (1e-4, 1e-5, 1e-6)]
-    assert abs(by_tolerance[2] - by_tolerance[1]) < abs(by_tolerance[1] - by_tolerance[0])
+    assert max(by_tolerance) - min(by_tolerance) < 1e-5 < abs(by_cells[1] - by_cells[0])
     assert abs(e(r_out=9.0) - e()) < 1e-2
     assert abs(e(initial_position=1.5) - e()) < 1e-2
+
+
+@pytest.mark.slow
+def test_physical_restitution_gradient_matches_central_differences():
+    config = SolverConfig(adjoint=dfx.ForwardMode(), rtol=1e-8, atol=1e-8)
+    check = ehl_jax.check_gradient("restitution", ehl_jax.Scene(**SCENE), ("n", "k", "approach_speed"), config=config,
+                                   grid=GridConfig(n_cells=48))
+    assert check.result.status == "separated"
+    assert check.max_rel_diff < 1e-4  # measured 2.0e-5, 1.3e-5, 1.3e-5
