@@ -1,31 +1,112 @@
 """Input checks at the door: every numeric input is checked once, with its allowed range and
-the value given in the message (a ``ValueError`` naming the parameter)."""
+the value given in the message (a ``ValueError`` naming the parameter), before anything is
+compiled or solved.
+
+The helpers return the checked value (a float, or an int for counts), so that callers can
+write ``rtol = check_in_range("rtol", rtol, 0.0, 1.0)``. Messages read
+
+    rtol=2.0: must be in (0, 1)
+    n_cells=8: must be an integer >= 16
+    n_cells=100000: the dense N x N matrices need about 800 GB; 12.3 GB of memory is available
+
+The only thing read from the machine is its available memory (``available_memory``), for the
+grid-size guard.
+"""
 
 from __future__ import annotations
 
 import math
+import numbers
+import os
 
 import diffrax as dfx
 
-__all__ = ["N_RANGE", "PHI_LIMIT", "QuasiStaticWarning", "check_exponent", "check_positive", "check_finite",
-           "check_config"]
+__all__ = [
+    "N_RANGE",
+    "PHI_LIMIT",
+    "MIN_CELLS",
+    "DENSE_MATRICES",
+    "QuasiStaticWarning",
+    "available_memory",
+    "check_config",
+    "check_count",
+    "check_exponent",
+    "check_finite",
+    "check_grid",
+    "check_in_range",
+    "check_memory",
+    "check_nonnegative",
+    "check_positive",
+    "dense_bytes",
+    "format_bytes",
+]
 
 N_RANGE = (1.0, 16.0)
 PHI_LIMIT = 0.1
+MIN_CELLS = 16
+# float64 N x N matrices alive at the peak of one run: the growth of the peak resident memory
+# between N = 3000 and 4500 (docs/validation.md, "Input checks") was 10.2 matrices for
+# simulate (Kvaerno5) and 1.4 more per forward-mode parameter of value_and_grad. They are the
+# kernel G and its inverse (numpy and device copies, and the kernel's build temporaries: 4.3 of
+# them for discretise alone) and the solver's Jacobian, its LU factors and the jacfwd tangents.
+DENSE_MATRICES = {"simulate": 10, "gradient_per_parameter": 2}
 
 
 class QuasiStaticWarning(UserWarning):
     """The scene's phi is not small: the quasi-static elastic model does not hold there."""
 
 
-def check_finite(name: str, value) -> float:
+def _with_unit(text: str, unit: str | None) -> str:
+    return text if unit is None else f"{text} (in {unit})"
+
+
+def check_finite(name: str, value, unit: str | None = None) -> float:
+    """A finite real number (not a bool, a string or an array of several values)."""
+    if isinstance(value, (bool, str, bytes)) or getattr(value, "dtype", None) == bool:
+        raise ValueError(_with_unit(f"{name}={value!r}: must be a real number", unit))
     try:
         value = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}={value!r}: must be a real number") from None
+        raise ValueError(_with_unit(f"{name}={value!r}: must be a real number", unit)) from None
     if not math.isfinite(value):
-        raise ValueError(f"{name}={value!r}: must be finite")
+        raise ValueError(_with_unit(f"{name}={value!r}: must be finite", unit))
     return value
+
+
+def check_positive(name: str, value, unit: str | None = None) -> float:
+    """A finite number > 0."""
+    value = check_finite(name, value, unit)
+    if value <= 0:
+        raise ValueError(_with_unit(f"{name}={value!r}: must be > 0", unit))
+    return value
+
+
+def check_nonnegative(name: str, value, unit: str | None = None) -> float:
+    """A finite number >= 0."""
+    value = check_finite(name, value, unit)
+    if value < 0:
+        raise ValueError(_with_unit(f"{name}={value!r}: must be >= 0", unit))
+    return value
+
+
+def check_in_range(name: str, value, low: float, high: float, *, unit: str | None = None,
+                   closed: tuple[bool, bool] = (False, False)) -> float:
+    """A finite number in the interval from ``low`` to ``high``, open at an end unless
+    ``closed`` says so: ``check_in_range("rtol", 2.0, 0, 1)`` -> ``rtol=2.0: must be in (0, 1)``."""
+    value = check_finite(name, value, unit)
+    above = value >= low if closed[0] else value > low
+    below = value <= high if closed[1] else value < high
+    if not (above and below):
+        interval = f"{'[' if closed[0] else '('}{low:g}, {high:g}{']' if closed[1] else ')'}"
+        raise ValueError(_with_unit(f"{name}={value!r}: must be in {interval}", unit))
+    return value
+
+
+def check_count(name: str, value, minimum: int = 1) -> int:
+    """An integer >= ``minimum`` (a float with an integer value is not one)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise ValueError(f"{name}={value!r}: must be an integer >= {minimum}")
+    return int(value)
 
 
 def check_exponent(n) -> float:
@@ -35,22 +116,96 @@ def check_exponent(n) -> float:
     return n
 
 
-def check_positive(name: str, value) -> float:
-    value = check_finite(name, value)
-    if value <= 0:
-        raise ValueError(f"{name}={value!r}: must be > 0")
-    return value
+# --- memory ----------------------------------------------------------------------------------
+def format_bytes(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB"):
+        if n < 1000:
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} TB"
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation: MemAvailable of /proc/meminfo, else the
+    free physical pages (os.sysconf), else None (unknown: the grid-size guard is skipped)."""
+    try:
+        with open("/proc/meminfo") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def dense_bytes(n_cells: int, *, scenes: int = 1, parameters: int = 0) -> int:
+    """Bytes of the float64 (N + 3) x (N + 3) matrices a run of N cells holds at its peak
+    (``DENSE_MATRICES``): ``scenes`` at once (a vmapped sweep batch), each differentiated with
+    respect to ``parameters`` parameters in forward mode (0: a plain run)."""
+    per_matrix = 8 * (n_cells + 3) ** 2
+    per_scene = DENSE_MATRICES["simulate"] + parameters * DENSE_MATRICES["gradient_per_parameter"]
+    return per_matrix * per_scene * scenes
+
+
+def check_memory(n_cells: int, *, scenes: int = 1, parameters: int = 0, available: int | None = None,
+                 name: str = "n_cells") -> None:
+    """Refuse a grid whose dense matrices (``dense_bytes``) would not fit in the available
+    memory (``available_memory()`` unless given; unknown: no check). ``name``: the parameter
+    named in the message (``--grid`` in the command lines)."""
+    need = dense_bytes(n_cells, scenes=scenes, parameters=parameters)
+    available = available_memory() if available is None else available
+    if available is not None and need > available:
+        what = f"{scenes} scenes' " if scenes > 1 else ""
+        raise ValueError(
+            f"{name}={n_cells}: {what}dense N x N matrices (kernel, Jacobian, LU; float64) need about "
+            f"{format_bytes(need)}; {format_bytes(available)} of memory is available"
+        )
+
+
+# --- configurations ----------------------------------------------------------------------------
+def check_grid(grid, *, scenes: int = 1, parameters: int = 0) -> None:
+    """A GridConfig's fields, and its size against the memory (``check_memory``)."""
+    n_cells = grid.n_cells
+    if isinstance(n_cells, bool) or not isinstance(n_cells, numbers.Integral) or n_cells < MIN_CELLS:
+        raise ValueError(f"n_cells={n_cells!r}: need an integer >= {MIN_CELLS}")
+    check_positive("r_out", grid.r_out, "units of L")
+    if not isinstance(grid.clustered, bool):
+        raise ValueError(f"clustered={grid.clustered!r}: must be True or False")
+    for name, unit in (("rim_radius", "units of L"), ("rim_width", "units of L"), ("outer_gap", "units of H")):
+        if getattr(grid, name) is not None:
+            check_positive(name, getattr(grid, name), unit)
+    check_memory(int(n_cells), scenes=scenes, parameters=parameters)
+
+
+def _check_save_times(times, t_max: float) -> None:
+    if times is None:
+        return
+    if isinstance(times, (str, bytes)) or not hasattr(times, "__len__") or len(times) == 0:
+        raise ValueError(f"save_times={times!r}: must be a non-empty sequence of times or None")
+    values = [check_in_range(f"save_times[{i}]", t, 0.0, t_max, closed=(True, True)) for i, t in enumerate(times)]
+    bad = [i for i in range(1, len(values)) if values[i] < values[i - 1]]
+    if bad:
+        raise ValueError(f"save_times[{bad[0]}]={values[bad[0]]!r}: the times must be sorted (rising)")
 
 
 def check_config(config) -> None:
+    """Every field of a SolverConfig; outside jit (the checks read concrete values)."""
     if not isinstance(config.solver, dfx.AbstractSolver):
         raise ValueError(f"solver={config.solver!r}: must be a diffrax solver object, e.g. diffrax.Kvaerno5()")
     if not isinstance(config.adjoint, dfx.AbstractAdjoint):
         raise ValueError(f"adjoint={config.adjoint!r}: must be a diffrax adjoint, e.g. diffrax.ForwardMode() "
                          "(forward mode) or diffrax.RecursiveCheckpointAdjoint() (reverse mode)")
-    for name in ("rtol", "atol", "dt0", "t_max", "initial_position", "contact_floor"):
-        check_positive(name, getattr(config, name))
-    if not isinstance(config.max_steps, int) or config.max_steps < 1:
-        raise ValueError(f"max_steps={config.max_steps!r}: must be a positive integer")
-
-
+    for name in ("rtol", "atol"):
+        check_in_range(name, getattr(config, name), 0.0, 1.0)
+    position = check_positive("initial_position", config.initial_position, "units of H")
+    t_max = check_positive("t_max", config.t_max, "units of T")
+    dt0 = check_in_range("dt0", config.dt0, 0.0, t_max, unit="units of T", closed=(False, True))
+    check_in_range("dtmin", config.dtmin, 0.0, dt0, unit="units of T", closed=(False, True))
+    check_in_range("contact_floor", config.contact_floor, 0.0, position, unit="units of H")
+    check_nonnegative("pcoeff", config.pcoeff)
+    check_nonnegative("icoeff", config.icoeff)
+    check_count("max_steps", config.max_steps)
+    _check_save_times(config.save_times, t_max)

@@ -6,6 +6,7 @@ import math
 
 import equinox as eqx
 
+from ._checks import check_grid
 from ._dry_contact import contact_radius, delta_max
 from ._dynamics import Discretisation
 from ._profiles import AbstractProfile
@@ -60,7 +61,7 @@ def outer_radius(grid_config: GridConfig, n: float) -> float:
 
 def discretise(grid_config: GridConfig, shape, stokes: float, scales=None) -> Discretisation:
     """Grid and elastic kernel for a run at concrete (profile or n, St). Raises ValueError on
-    bad sizes. The clustering and the outer-gap cut use the profile's reference exponent; a
+    bad fields or a grid too large for the memory (``check_grid``). The clustering and the outer-gap cut use the profile's reference exponent; a
     profile defined only up to some radius (a table) ends the domain there (``scales``: the
     scene's, to put that radius in units of L)."""
     limit = None
@@ -69,8 +70,7 @@ def discretise(grid_config: GridConfig, shape, stokes: float, scales=None) -> Di
             limit = shape.outer_limit() / float(scales.radius)
         shape = shape.reference_exponent
     n = float(shape)
-    if not isinstance(grid_config.n_cells, int) or grid_config.n_cells < 16:
-        raise ValueError(f"n_cells={grid_config.n_cells!r}: need an integer >= 16")
+    check_grid(grid_config)
     rim = grid_config.rim_radius if grid_config.rim_radius is not None else dry_rim_radius(n)
     if not math.isfinite(grid_config.r_out) or grid_config.r_out < 2 * dry_rim_radius(n):
         raise ValueError(

@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import check_config, check_positive
+from ._checks import check_config, check_grid, check_positive
 from ._discretise import GridConfig, discretise
 from ._dynamics import Discretisation, profile_forcing
 from ._observables import DEFAULT_CONTACT_THRESHOLD, Observables, observe
@@ -248,8 +248,18 @@ def value_and_grad(
     prebuilt discretisation, to keep the grid fixed across calls (finite differences, sweeps).
     The scene's numbers become float64 arrays, so new values reuse the compiled program.
     """
+    _check_inputs(scene, wrt, config, grid, model)
     model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
     return _differentiable(objective, scene, wrt, model, config, smoothing, threshold)
+
+
+def _check_inputs(scene, wrt, config, grid, model) -> None:
+    """The configuration, and the grid against the memory with the forward-mode tangents,
+    before any grid is built or anything compiled."""
+    names, _ = _check_wrt(scene, wrt)
+    config = gradient_config(config)
+    if model is None:
+        check_grid(grid or GridConfig(), parameters=len(names) if _forward(config) else 0)
 
 
 def _model_and_threshold(scene, grid, model, contact_threshold):

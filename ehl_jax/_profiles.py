@@ -91,7 +91,7 @@ class PowerLaw(AbstractProfile):
 
     def check(self) -> None:
         check_exponent(self.n)
-        check_positive("k", self.k)
+        check_positive("k", self.k, "m^(n-1)")
 
 
 class TwoPower(AbstractProfile):
@@ -122,7 +122,7 @@ class TwoPower(AbstractProfile):
         n1, n2, s = (check_finite(name, getattr(self, name)) for name in ("n1", "n2", "s"))
         if not (N_RANGE[0] <= n1 <= n2 <= N_RANGE[1]) or not (0.0 <= s <= 1.0):
             raise ValueError(f"n1={n1!r}, n2={n2!r}, s={s!r}: need 1 <= n1 <= n2 <= 16 and 0 <= s <= 1")
-        check_positive("radius", self.radius)
+        check_positive("radius", self.radius, "m")
 
 
 def _pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:

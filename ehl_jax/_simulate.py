@@ -6,7 +6,7 @@ import warnings
 
 import diffrax as dfx
 
-from ._checks import PHI_LIMIT, QuasiStaticWarning, check_config, check_exponent, check_positive
+from ._checks import PHI_LIMIT, QuasiStaticWarning, check_config, check_in_range, check_positive
 from ._discretise import GridConfig, discretise
 from ._dynamics import Discretisation, profile_forcing
 from ._jacobian import GapGuard, ehl_jacobian
@@ -24,6 +24,9 @@ __all__ = [
     "QuasiStaticWarning",
     "check_scene",
 ]
+
+# the units of a Scene's positive fields, for the messages of check_scene
+SCENE_UNITS = {"approach_speed": "m/s", "mass": "kg", "e_star": "Pa", "viscosity": "Pa s"}
 
 SOLVER_NAMES = {
     "kvaerno5": default_solver,
@@ -78,10 +81,11 @@ def check_scene(scene: Scene, *, warn: bool = True, stacklevel: int = 3) -> None
     if not isinstance(scene, Scene):
         raise ValueError(f"scene={scene!r}: must be an ehl_jax.Scene")
     scene.profile.check()
-    for name in ("approach_speed", "mass", "e_star", "viscosity"):
-        check_positive(name, getattr(scene, name))
+    for name, unit in SCENE_UNITS.items():
+        check_positive(name, getattr(scene, name), unit)
+    check_in_range("poisson", scene.poisson, -1.0, 0.5, closed=(False, True))
     if scene.density is not None:
-        check_positive("density", scene.density)
+        check_positive("density", scene.density, "kg/m^3")
         phi = float(quasi_static_phi(scene))
         if warn and phi > PHI_LIMIT:
             warnings.warn(

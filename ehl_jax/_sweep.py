@@ -23,7 +23,6 @@ Pure: no I/O (``ehl_jax.studies.sweep_output`` writes sweep.json and sweep.png).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import equinox as eqx
@@ -32,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._checks import N_RANGE, check_config
+from ._checks import N_RANGE, check_config, check_finite, check_grid
 from ._discretise import GridConfig, discretise
 from ._dynamics import Discretisation, Forcing
 from ._results import SimulationResult, build_result
@@ -113,16 +112,7 @@ def _values(name: str, values) -> list[float]:
         raise ValueError(f"{name}={values!r}: must be a list of numbers")
     if len(values) == 0:
         raise ValueError(f"{name}: empty; give at least one value")
-    out = []
-    for i, value in enumerate(values):
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name}[{i}]={value!r}: must be a real number") from None
-        if not math.isfinite(value):
-            raise ValueError(f"{name}[{i}]={value!r}: must be finite")
-        out.append(value)
-    return out
+    return [check_finite(f"{name}[{i}]", value) for i, value in enumerate(values)]
 
 
 def check_exponents(values, name: str = "exponents") -> list[float]:
@@ -254,6 +244,7 @@ def sweep(
     devices = jax.local_devices()
     size, _ = batch_plan(len(exponents) * len(stokes_numbers), batch_size, len(devices))
     check_config(config)
+    check_grid(grid, scenes=size)
     # every grid first (cheap, numpy), so that a bad grid fails before any solve
     scenes = [(n, stokes, discretise(grid, n, stokes)) for n in exponents for stokes in stokes_numbers]
     # batches of similar cost: the step count grows mostly with St, then with n

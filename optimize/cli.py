@@ -12,7 +12,8 @@ V0 = 0.05 m/s), starting at n = 2 under the normalisation through z = R/10 at r 
 Flags on the command line override the config file.
 
 Exit codes: 0 the run finished (converged or out of iterations), 1 it stopped because every
-trial step failed, 2 bad input (``error: <message>`` on stderr).
+trial step failed, 2 bad input or a run folder that cannot be written (``error: <message>`` on
+stderr, one line; every input is checked before any compute).
 """
 
 from __future__ import annotations
@@ -211,26 +212,52 @@ def _scene(args, radius):
     return scene
 
 
+def _check_loop(args) -> None:
+    """The loop's numbers (``ehl_jax._checks``): bounds, weights, tolerances, counts."""
+    from ehl_jax._checks import N_RANGE, check_count, check_in_range, check_nonnegative, check_positive
+
+    # a config file's values bypass argparse's types and choices: check them here
+    for flag, value, allowed in (("--family", args.family, FAMILIES), ("--optimizer", args.optimizer, OPTIMIZER_NAMES),
+                                 ("--objective", args.objective, OBJECTIVE_NAMES)):
+        if value not in allowed:
+            raise ValueError(f"{flag}={value!r}: allowed are {', '.join(allowed)}")
+    check_in_range("--n-max", args.n_max, *N_RANGE, closed=(True, True))
+    if args.n_min is not None:
+        check_in_range("--n-min", args.n_min, N_RANGE[0], float(args.n_max), closed=(True, False))
+    for flag, attr in (("--w-bubble", "w_bubble"), ("--w-area", "w_area"), ("--ftol", "ftol"), ("--gtol", "gtol")):
+        check_nonnegative(flag, getattr(args, attr))
+    if args.objective == "combined" and float(args.w_bubble) == 0 and float(args.w_area) == 0:
+        raise ValueError("--w-bubble 0 and --w-area 0: the combined objective needs a weight > 0")
+    if args.lr is not None:
+        check_positive("--lr", args.lr)
+    check_count("--steps", args.steps, minimum=0)
+    check_count("--max-retries", args.max_retries, minimum=0)
+    check_count("--grid", args.grid, minimum=16)
+
+
 def _setup(args):
+    from ehl_jax._checks import check_config, check_memory, check_in_range
+    from ehl_jax.io import check_writable_dir
+
     from .loop import numerics
     from .objectives import from_name
 
+    _check_loop(args)
+    check_writable_dir(args.out, "--out")
     radius = _normalise(args.normalise)
     design = _design(args, radius)
     for name in ("eta", "V", "density", "mass", "e_star", "k", "contact_threshold"):
         _positive(f"--{name.replace('_', '-')}", getattr(args, name))
-    if not (math.isfinite(args.poisson) and -1.0 < args.poisson < 0.5 + 1e-12):
-        raise ValueError(f"--poisson {args.poisson}: must lie in (-1, 0.5]")
+    check_in_range("--poisson", args.poisson, -1.0, 0.5, closed=(False, True))
     lo, hi = design.n_bounds
-    if not (math.isfinite(args.n) and 1.0 <= args.n <= 16.0):
-        raise ValueError(f"--n {args.n}: the initial exponent must lie in [1, 16]")
+    check_in_range("--n", args.n, 1.0, 16.0, closed=(True, True))
     if args.family == "power-law" and not lo <= args.n <= hi:
         raise ValueError(f"--n {args.n}: the initial exponent must lie in [{lo:g}, {hi:g}]")
     scene = _scene(args, radius)
     objective = from_name(args.objective, args.w_bubble, args.w_area, contact_threshold=args.contact_threshold)
-    if not isinstance(args.steps, int) or args.steps < 0:
-        raise ValueError(f"--steps {args.steps}: must be an integer >= 0")
+    check_memory(args.grid, parameters=len(design.wrt()), name="--grid")
     grid, config = numerics(args.grid, not args.uniform, args.rtol, args.atol)
+    check_config(config)
     return design, objective, scene, grid, config
 
 
@@ -285,7 +312,10 @@ def main(argv=None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
             if args.resume:
-                history = resume(args.out, steps=args.steps, plots=not args.no_plots)
+                from ehl_jax._checks import check_count
+
+                history = resume(args.out, steps=check_count("--steps", args.steps, minimum=0),
+                                 plots=not args.no_plots)
             else:
                 design, objective, scene, grid, config = _setup(args)
                 print(_describe(scene))
@@ -298,7 +328,7 @@ def main(argv=None) -> int:
                 history = run(design, objective, scene, args.optimizer, learning_rate=args.lr, steps=args.steps,
                               ftol=args.ftol, gtol=args.gtol, max_retries=args.max_retries, grid=grid, config=config,
                               out=args.out, plots=not args.no_plots)
-    except ValueError as exc:
+    except (ValueError, OSError) as exc:  # OSError: the run folder could not be written
         print(f"error: {exc}", file=sys.stderr)
         return 2
     first, best = history.iterates[0], history.best

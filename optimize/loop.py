@@ -12,7 +12,10 @@ sigmoid of n flattens it at the bounds) below ``gtol``; or |Delta J| < ``ftol`` 
 consecutive iterations; or ``steps`` iterations. J is scaled by its initial value
 (objectives.py), so the tolerances and Adam's step size mean the same for every scene.
 
-Run folder (``out``): config.json (design, objective with its references, scene, optimiser,
+Run folder (``out``): it appears whole (``ehl_jax.io.atomic_dir``) once the initial point is
+evaluated, and every file is then replaced through a temporary one after each iteration, so a
+run that fails or is interrupted keeps its history up to there and ``resume`` continues it.
+config.json (design, objective with its references, scene, optimiser,
 numerics), history.json (the initial point and one entry per iteration: objective, params,
 status, gradient, rejected trials, wall time), best.json, optimizer_state.npz, and at the end
 convergence.png and profiles.png. ``resume(out, steps)`` continues a folder.
@@ -36,7 +39,7 @@ import optax
 
 import ehl_jax
 from ehl_jax.io import config_from_settings, config_to_settings, grid_from_dict, grid_to_dict, scene_from_settings
-from ehl_jax.io import scene_to_settings, versions
+from ehl_jax.io import atomic_dir, check_writable_dir, scene_to_settings, versions
 from ehl_jax.io import jsonable as _jsonable
 
 from .design import AbstractDesign, design_from_dict
@@ -117,18 +120,26 @@ def _write_json(path: Path, data) -> None:
     tmp.replace(path)
 
 
-def _save_state(path: Path, state) -> None:
+def _save_state(path: Path, state, iteration: int) -> None:
+    """The optimiser state's leaves and the iteration they belong to, through a temporary file."""
     leaves = [np.asarray(x) for x in jax.tree_util.tree_leaves(state)]
-    np.savez(path, *leaves)
+    tmp = path.with_name(f".{path.name}.partial")
+    with open(tmp, "wb") as file:
+        np.savez(file, *leaves, iteration=np.asarray(iteration))
+    tmp.replace(path)
 
 
-def _load_state(path: Path, template):
-    """The optimiser state saved at ``path`` in the structure of ``template`` (None if it does not fit)."""
+def _load_state(path: Path, template, iteration: int | None = None):
+    """The optimiser state saved at ``path`` in the structure of ``template`` (None if it does
+    not fit, or if it was saved at another iteration than ``iteration``)."""
     if not path.exists():
         return None
     leaves, treedef = jax.tree_util.tree_flatten(template)
     with np.load(path) as data:
-        saved = [data[f"arr_{i}"] for i in range(len(data.files))]
+        saved = [data[f"arr_{i}"] for i in range(len([f for f in data.files if f.startswith("arr_")]))]
+        at = int(data["iteration"]) if "iteration" in data.files else None
+    if at is not None and iteration is not None and at != iteration:
+        return None
     if len(saved) != len(leaves) or any(np.shape(a) != np.shape(b) for a, b in zip(saved, leaves)):
         return None
     return jax.tree_util.tree_unflatten(treedef, [jnp.asarray(a, dtype=jnp.asarray(b).dtype) for a, b in zip(saved, leaves)])
@@ -243,11 +254,15 @@ def _loop(design, objective, scene, optimizer, opt_name, lr, *, steps, ftol, gto
 
 
 def _persist(out, iterates, opt_state):
+    """The run folder after an iteration, each file through a temporary one: the state and
+    best.json first, history.json last (what ``resume`` reads as the run's progress; a state
+    saved for another iteration is not reused)."""
     if out is None:
         return
-    _write_json(out / "history.json", iterates)
+    accepted = [it for it in iterates if it["status"] != "step_failed"] or iterates
+    _save_state(out / "optimizer_state.npz", opt_state, accepted[-1]["iteration"])
     _write_json(out / "best.json", _best(iterates))
-    _save_state(out / "optimizer_state.npz", opt_state)
+    _write_json(out / "history.json", iterates)
 
 
 def _config_dict(design, objective, scene, opt_name, lr, grid, config, settings) -> dict:
@@ -297,17 +312,14 @@ def run(
     opt = make_optimizer(optimizer, learning_rate)
     lr = DEFAULT_LEARNING_RATE[optimizer] if learning_rate is None else learning_rate
     if out is not None:
-        out = Path(out)
+        out = check_writable_dir(out, "out")
         if (out / "history.json").exists():
             raise ValueError(f"out={str(out)!r}: holds a previous run; resume it or choose another folder")
-        out.mkdir(parents=True, exist_ok=True)
     theta = design.initial(scene)
     scene = design.scene(theta, scene)  # k follows n under the normalisation
     if not objective.calibrated:
         objective = objective.calibrate(scene, design.wrt(), grid=grid, config=config)
     settings = {"ftol": ftol, "gtol": gtol, "max_retries": max_retries}
-    if out is not None:
-        _write_json(out / "config.json", _config_dict(design, objective, scene, optimizer, lr, grid, config, settings))
     t0 = time.perf_counter()
     ev = objective.evaluate(scene, design.wrt(), grid=grid, config=config)
     if not ev.ok:
@@ -316,7 +328,10 @@ def run(
     iterates = [_record(0, theta, design, scene, ev, 0.0, [], time.perf_counter() - t0, unit)]
     log(_line(iterates[0]))
     opt_state = opt.init(theta)
-    _persist(out, iterates, opt_state)
+    if out is not None:  # the folder appears whole, with the initial point: resumable from here on
+        with atomic_dir(out, "out") as tmp:
+            _write_json(tmp / "config.json", _config_dict(design, objective, scene, optimizer, lr, grid, config, settings))
+            _persist(tmp, iterates, opt_state)
     history = _loop(design, objective, scene, opt, optimizer, lr, steps=steps, ftol=ftol, gtol=gtol, max_retries=max_retries,
                     grid=grid, config=config, out=out, log=log, iterates=iterates, opt_state=opt_state, started=started)
     _finish(history, design, scene, grid, config, plots, log)
@@ -350,7 +365,7 @@ def resume(out, steps: int = 10, *, plots: bool = True, log: Callable[[str], Non
     settings = cfg["settings"]
     theta = {k: jnp.asarray(v, jnp.float64) for k, v in iterates[-1]["theta"].items()}
     template = opt.init(theta)
-    opt_state = _load_state(out / "optimizer_state.npz", template)
+    opt_state = _load_state(out / "optimizer_state.npz", template, iterates[-1]["iteration"])
     if opt_state is None:
         log("resume: optimiser state missing or not matching; re-initialised at the last iterate")
         opt_state = template

@@ -13,9 +13,10 @@ __all__ = ["plot_convergence", "plot_profiles"]
 
 
 def _save(fig: Figure, path) -> Path:
+    from ehl_jax.io._plots import save_figure  # through a temporary file: never a partial image
+
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=110)
-    return Path(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_convergence(history, path) -> Path:

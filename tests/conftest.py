@@ -13,8 +13,19 @@ jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 
 import pytest  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
 
 import ehl_jax  # noqa: E402
+
+# Property tests (tests/test_properties*.py): a fixed, derandomised profile, so that CI tries the
+# same inputs every run; no example database; no deadline (the first example of a solver test
+# pays the JIT compile). Each test sets its own max_examples; their slow twins (pytest -m slow)
+# run under "slow", with more. HYPOTHESIS_PROFILE=slow makes every property test use that one.
+_COMMON = dict(derandomize=True, database=None, deadline=None, print_blob=True,
+               suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+settings.register_profile("ci", **_COMMON)
+settings.register_profile("slow", **{**_COMMON, "derandomize": False})
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 @pytest.fixture(scope="session")

@@ -15,8 +15,10 @@ Commands:
                sweep.png.
 
 ``main(argv)`` returns the exit code: 0 when the run ends in rebound or contact, 1 when the
-solver reports a failure (the outputs are still written), 2 on bad input (printed as
-``error: <message>`` on stderr).
+solver reports a failure (the outputs are still written), 2 on bad input or an output that
+cannot be written (printed as ``error: <message>`` on stderr, one line). Every input is checked
+before any compute (ehl_jax._checks, ehl_jax.io.check_writable_dir), and the output folder is
+written whole or not at all (ehl_jax.io.atomic_dir).
 """
 
 # Nothing here imports JAX at module level: building the parser (and so --help, --version and
@@ -335,8 +337,12 @@ def _cmd_reproduce(args) -> int:
     from ehl_jax.studies.report import write_report
     from ehl_jax.studies.reproduce import full_settings, quick_settings, run_study
 
+    from ehl_jax.io import atomic_dir
+
+    out = _out(args)
     study = run_study(quick_settings() if args.quick else full_settings(), log=lambda line: print(line, flush=True))
-    paths = write_report(study, args.out)
+    with atomic_dir(out) as tmp:
+        paths = [out / path.relative_to(tmp) for path in write_report(study, tmp)]
     unsupported = [c["statement"] for c in study["data"]["claims"] if not c["supported"]]
     print(f"wrote {', '.join(str(p) for p in paths)}")
     print(f"claims: {len(study['data']['claims']) - len(unsupported)} supported, {len(unsupported)} not"
@@ -403,15 +409,27 @@ def _tabulated_scene(args):
     return ehl_jax.Scene(read_profile_csv(args.profile), **fields, **_solid(args))
 
 
-def _configs(args):
+def _configs(args, *, scenes: int = 1, parameters: int = 0):
+    """(GridConfig, SolverConfig) of the numerics flags, checked (``ehl_jax._checks``): the grid
+    against the memory for ``scenes`` runs at once with ``parameters`` forward-mode tangents."""
     import ehl_jax
+    from ehl_jax._checks import check_config, check_memory
 
     if args.grid < 16:
         raise ValueError(f"--grid {args.grid}: need at least 16 cells")
+    check_memory(args.grid, scenes=scenes, parameters=parameters, name="--grid")
     grid = ehl_jax.GridConfig(n_cells=args.grid, clustered=not args.uniform)
     tolerances = {name: getattr(args, name) for name in ("rtol", "atol") if getattr(args, name) is not None}
     config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(args.solver), **tolerances)
+    check_config(config)
     return grid, config
+
+
+def _out(args) -> Path:
+    """The --out folder, checked writable before any compute (``ehl_jax.io.check_writable_dir``)."""
+    from ehl_jax.io import check_writable_dir
+
+    return check_writable_dir(args.out, "--out")
 
 
 def _fmt(value, digits: int = 6) -> str:
@@ -449,10 +467,11 @@ def _summary(result, wall_s: float, phi: float | None) -> str:
 
 def _cmd_simulate(args) -> int:
     import ehl_jax
-    from ehl_jax.io import config_to_dict, plot_summary, versions, write_result
+    from ehl_jax.io import atomic_dir, config_to_dict, plot_summary, versions, write_result
 
     scene = _scene(args)
     grid, config = _configs(args)
+    out = _out(args)
     if scene is None:
         n = _exponent(args)
         stokes = check_positive("stokes", DEFAULT_STOKES if args.stokes is None else args.stokes)
@@ -479,13 +498,13 @@ def _cmd_simulate(args) -> int:
     print(f"done in {wall_s:.2f} s")
     print(_summary(result, wall_s, phi))
 
-    out = Path(args.out)
     extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions())
     if phi is not None:
         extra["phi"] = phi
-    json_path, npz_path = write_result(result, out, **extra)
-    png_path = plot_summary(result, out / "summary.png")
-    print(f"wrote {json_path}, {npz_path.name}, {png_path.name}")
+    with atomic_dir(out) as tmp:
+        write_result(result, tmp, **extra)
+        plot_summary(result, tmp / "summary.png")
+    print(f"wrote {out / 'result.json'}, result.npz, summary.png")
     return 0 if result.ok else 1
 
 
@@ -520,13 +539,14 @@ def _cmd_gradient(args) -> int:
 
     import ehl_jax
 
-    from ehl_jax.io import config_to_dict, versions, write_gradient
+    from ehl_jax.io import atomic_dir, config_to_dict, versions, write_gradient
 
     scene = _scene(args)
     physical = scene is not None
     wrt = _wrt(args, physical)
     objective = _objective(args, physical)
-    grid, config = _configs(args)
+    grid, config = _configs(args, parameters=len(wrt) if args.mode == "forward" else 0)
+    out = _out(args)
     adjoint = diffrax.ForwardMode() if args.mode == "forward" else diffrax.RecursiveCheckpointAdjoint()
     config = eqx.tree_at(lambda c: c.adjoint, config, adjoint)
     phi = None
@@ -612,8 +632,9 @@ def _cmd_gradient(args) -> int:
     data.update(wall_s=wall_s, config=config_to_dict(grid, config, scene if physical else None), versions=versions())
     if phi is not None:
         data["phi"] = phi
-    json_path = write_gradient(Path(args.out), data)
-    print(f"wrote {json_path}")
+    with atomic_dir(out) as tmp:
+        write_gradient(tmp, data)
+    print(f"wrote {out / 'gradient.json'}")
     return 0 if result.ok else 1
 
 
@@ -658,14 +679,18 @@ def _sweep_inputs(args):
 
     from ehl_jax._sweep import check_exponents, check_stokes_numbers
 
+    from ehl_jax._checks import check_config, check_count
+
     exponents = check_exponents(_float_list("--n", args.n), "--n")
     stokes = check_stokes_numbers(_float_list("--stokes", args.stokes), "--stokes")
     for flag, value in (("--batch-size", args.batch_size), ("--max-steps", args.max_steps)):
-        if value is not None and value < 1:
-            raise ValueError(f"{flag} {value}: must be >= 1")
-    grid, config = _configs(args)
+        if value is not None:
+            check_count(flag, value)
+    scenes = len(exponents) * len(stokes)
+    grid, config = _configs(args, scenes=min(args.batch_size or scenes, scenes))
     if args.max_steps is not None:
         config = dataclasses.replace(config, max_steps=args.max_steps)
+        check_config(config)
     return exponents, stokes, grid, config
 
 
@@ -683,11 +708,12 @@ def _sweep_table(result) -> str:
 def _cmd_sweep(args) -> int:
     import jax
 
-    from ehl_jax.io import config_to_dict, versions
+    from ehl_jax.io import atomic_dir, config_to_dict, versions
     from ehl_jax._sweep import batch_plan, sweep
     from ehl_jax.studies.sweep_output import plot_sweep, write_sweep
 
     exponents, stokes, grid, config = _sweep_inputs(args)
+    out = _out(args)
     devices = jax.local_device_count()
     width, batches = batch_plan(len(exponents) * len(stokes), args.batch_size, devices)
     print(
@@ -701,9 +727,10 @@ def _cmd_sweep(args) -> int:
     wall_s = time.perf_counter() - start
     print(f"done in {wall_s:.2f} s\n{_sweep_table(result)}")
     extra = dict(wall_s=wall_s, config=config_to_dict(grid, config), versions=versions())
-    json_path = write_sweep(result, args.out, **extra)
-    png_path = plot_sweep(result, Path(args.out) / "sweep.png")
-    print(f"wrote {json_path}, {png_path.name}")
+    with atomic_dir(out) as tmp:
+        write_sweep(result, tmp, **extra)
+        plot_sweep(result, tmp / "sweep.png")
+    print(f"wrote {out / 'sweep.json'}, sweep.png")
     return 0 if result.ok else 1
 
 
@@ -731,6 +758,9 @@ def main(argv=None) -> int:
         _prepare(args)
         return args.func(args)
     except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the output could not be written (disk full, permissions changed)
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

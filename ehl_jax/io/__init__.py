@@ -3,6 +3,8 @@
 from ._files import _jsonable as jsonable
 from ._files import (
     SCALAR_FIELDS,
+    atomic_dir,
+    check_writable_dir,
     config_to_dict,
     result_to_dict,
     scales_to_dict,
@@ -26,6 +28,8 @@ from ._settings import (
 
 __all__ = [
     "SCALAR_FIELDS",
+    "atomic_dir",
+    "check_writable_dir",
     "config_from_settings",
     "config_to_dict",
     "config_to_settings",

@@ -2,15 +2,23 @@
 ``result.npz`` (end profiles and time series), and a gradient check to ``gradient.json``.
 The simulator core does no I/O; this does.
 
+Every command writes its result folder through ``atomic_dir``: into a temporary sibling,
+moved into place only when every file is written, so that a failed or interrupted run leaves
+either a complete folder or none (and an earlier complete folder untouched).
+
 JSON has no NaN or infinity: every non-finite number is written as ``null``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib.metadata
 import json
 import math
+import os
 import platform
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +27,8 @@ from .._results import SCALAR_FIELDS, SimulationResult
 
 __all__ = [
     "SCALAR_FIELDS",
+    "atomic_dir",
+    "check_writable_dir",
     "result_to_dict",
     "write_result",
     "write_gradient",
@@ -162,3 +172,62 @@ def write_gradient(out_dir, data: dict) -> Path:
     json_path = out_dir / "gradient.json"
     json_path.write_text(json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n")
     return json_path
+
+
+# --- result folders, written whole or not at all ----------------------------------------------
+PARTIAL_PREFIX = "."  # the temporary sibling: .NAME.partial-XXXX next to NAME
+
+
+def check_writable_dir(path, name: str = "--out") -> Path:
+    """``path`` as an absolute Path if a result folder can be written there: it is a folder
+    (or does not exist yet) and the nearest existing folder above it (and it, if it exists)
+    is writable. ValueError naming ``name`` otherwise, before any compute."""
+    if path is None or str(path).strip() == "":
+        raise ValueError(f"{name}={path!r}: must be a folder path")
+    path = Path(os.path.abspath(os.path.expanduser(str(path))))
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{name} {str(path)!r}: exists and is not a folder")
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"{name} {str(path)!r}: {str(parent)!r} is a file, not a folder")
+    for folder in (parent, path) if path.exists() else (parent,):
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise ValueError(f"{name} {str(path)!r}: {str(folder)!r} is not writable")
+    return path
+
+
+def _move_into(tmp: Path, out: Path) -> None:
+    """The files of ``tmp`` into ``out``: one rename of the folder if ``out`` does not exist;
+    into an existing folder, file by file (each os.replace is atomic), keeping its other files."""
+    if not out.exists():
+        os.replace(tmp, out)
+        return
+    for item in sorted(tmp.rglob("*")):
+        target = out / item.relative_to(tmp)
+        if item.is_dir():
+            target.mkdir(exist_ok=True)
+        else:
+            os.replace(item, target)
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def atomic_dir(out, name: str = "--out"):
+    """``with atomic_dir(out) as tmp: write files into tmp``: the folder ``out`` appears (or
+    its files are replaced) only when the block ends without an error; on an error or an
+    interrupt the temporary folder is removed and ``out`` is as it was. ``tmp`` is a sibling of
+    ``out`` (same file system: the final move is a rename)."""
+    out = check_writable_dir(out, name)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f"{PARTIAL_PREFIX}{out.name}.partial-", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    tmp.chmod(0o777 & ~umask)  # mkdtemp's 0700 would become the folder's
+    try:
+        yield tmp
+        _move_into(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

@@ -11,6 +11,7 @@ t - D(0) = 0 is the nominal grazing time. Everything is dimensionless.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import matplotlib
@@ -88,9 +89,15 @@ def plot_summary(result: SimulationResult, path) -> Path:
 
 
 def save_figure(fig: Figure, path, dpi: int = 130) -> Path:
+    """Save ``fig`` to ``path`` through a temporary file and a rename: never a partial image."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
+    tmp = path.with_name(f".{path.name}.partial")
+    try:
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
     return path
 
 
