@@ -413,10 +413,9 @@ def _configs(args, *, scenes: int = 1, parameters: int = 0):
     """(GridConfig, SolverConfig) of the numerics flags, checked (``ehl_jax._checks``): the grid
     against the memory for ``scenes`` runs at once with ``parameters`` forward-mode tangents."""
     import ehl_jax
-    from ehl_jax._checks import check_config, check_memory
+    from ehl_jax._checks import check_config, check_count, check_memory
 
-    if args.grid < 16:
-        raise ValueError(f"--grid {args.grid}: need at least 16 cells")
+    check_count("--grid", args.grid, minimum=16)  # not only argparse's int: "--grid=--" gives []
     check_memory(args.grid, scenes=scenes, parameters=parameters, name="--grid")
     grid = ehl_jax.GridConfig(n_cells=args.grid, clustered=not args.uniform)
     tolerances = {name: getattr(args, name) for name in ("rtol", "atol") if getattr(args, name) is not None}
