@@ -178,9 +178,9 @@ def test_cli_exit_0_when_every_scene_finishes(tmp_path):
         (["--n", "2,inf"], "--n[1]=inf: must be finite"),
         (["--stokes", "100,-1"], "--stokes[1]=-1.0: must be > 0"),
         (["--stokes", "nan"], "--stokes[0]=nan: must be finite"),
-        (["--batch-size", "0"], "--batch-size 0"),
-        (["--max-steps", "0"], "--max-steps 0"),
-        (["--cells", "8"], "--grid 8"),
+        (["--batch-size", "0"], "--batch-size=0: must be an integer >= 1"),
+        (["--max-steps", "0"], "--max-steps=0: must be an integer >= 1"),
+        (["--cells", "8"], "--grid=8: must be an integer >= 16"),
         (["--rtol", "-1"], "rtol=-1.0"),
     ],
 )
