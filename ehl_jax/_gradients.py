@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._bounce import BounceStop, bounce_observables, bounce_trajectory, traced_stop
-from ._checks import check_config, check_positive
+from ._checks import check_config, check_grid, check_positive
 from ._discretise import GridConfig, discretise
 from ._dynamics import Discretisation, profile_forcing
 from ._observables import DEFAULT_CONTACT_THRESHOLD, Observables, observe
@@ -277,8 +277,18 @@ def value_and_grad(
     "contact_time", "peak_velocity", "min_pressure" default to ``BounceStop()``, separation at
     D(0)); its value is in the solver's units (H or T).
     """
+    _check_inputs(scene, wrt, config, grid, model)
     model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
     return _differentiable(objective, scene, wrt, model, config, smoothing, threshold, bounce)
+
+
+def _check_inputs(scene, wrt, config, grid, model) -> None:
+    """The configuration, and the grid against the memory with the forward-mode tangents,
+    before any grid is built or anything compiled."""
+    names, _ = _check_wrt(scene, wrt)
+    config = gradient_config(config)
+    if model is None:
+        check_grid(grid or GridConfig(), parameters=len(names) if _forward(config) else 0)
 
 
 def _model_and_threshold(scene, grid, model, contact_threshold):

@@ -8,10 +8,10 @@ the standard library is imported at the top: JAX comes in when the command runs.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 import warnings
-from pathlib import Path
 
 from . import _main
 
@@ -99,11 +99,14 @@ def _outer_film(args, scene, n, stokes, grid, config, stops, result):
 
 def _cmd_bounce(args) -> int:
     import ehl_jax
-    from ehl_jax.io import config_to_dict, plot_bounce, versions, write_bounce
+    from ehl_jax.io import atomic_dir, config_to_dict, plot_bounce, versions, write_bounce
 
     scene = _main._scene(args)
     grid, config = _main._configs(args)
     stops = _stops(args)
+    out = _main._out(args)
+    if not (math.isfinite(args.accuracy) and args.accuracy > 0):
+        raise ValueError(f"--accuracy {args.accuracy!r}: must be a positive number (a change of e)")
     if scene is None:
         n = _main._exponent(args)
         stokes = _main.check_positive("stokes", _main.DEFAULT_STOKES if args.stokes is None else args.stokes)
@@ -128,7 +131,6 @@ def _cmd_bounce(args) -> int:
     print(f"done in {wall_s:.2f} s")
     print(_summary(result, wall_s))
     check = _outer_film(args, scene, n, stokes, grid, config, stops, result)
-    out = Path(args.out)
     extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions(),
                  stop=dict(kind="separation" if args.stop_time is None and args.stop_gap is None
                            else "time" if args.stop_time is not None else "gap",
@@ -137,7 +139,8 @@ def _cmd_bounce(args) -> int:
         extra["validity"] = ehl_jax.film_validity(scene, result)
     if check is not None:
         extra["outer_film_check"] = check
-    json_path, npz_path = write_bounce(result, out, **extra)
-    png_path = plot_bounce(result, out / "summary.png")
-    print(f"wrote {json_path}, {npz_path.name}, {png_path.name}")
+    with atomic_dir(out) as tmp:
+        write_bounce(result, tmp, **extra)
+        plot_bounce(result, tmp / "summary.png")
+    print(f"wrote {out / 'result.json'}, result.npz, summary.png")
     return 0 if result.bounce.ok else 1

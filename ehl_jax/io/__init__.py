@@ -3,6 +3,8 @@
 from ._files import _jsonable as jsonable
 from ._files import (
     SCALAR_FIELDS,
+    atomic_dir,
+    check_writable_dir,
     bounce_to_dict,
     config_to_dict,
     result_to_dict,
@@ -28,6 +30,8 @@ from ._settings import (
 
 __all__ = [
     "SCALAR_FIELDS",
+    "atomic_dir",
+    "check_writable_dir",
     "bounce_to_dict",
     "plot_bounce",
     "write_bounce",
