@@ -103,7 +103,7 @@ def test_unusable_cache_folder_warns_once(tmp_path):
     not_a_folder.write_text("x")
     proc = subprocess.run([sys.executable, *RUN[:-1], "8", "--out", str(tmp_path / "out")], env=_env(not_a_folder),
                           capture_output=True, text=True, timeout=120, cwd=ROOT)
-    assert proc.returncode == 2 and "--grid 8" in proc.stderr, proc.stderr
+    assert proc.returncode == 2 and "--grid=8" in proc.stderr, proc.stderr
     assert proc.stderr.count(WARNING) == 1, proc.stderr
 
 
