@@ -213,7 +213,7 @@ for name, path in (("cli_main", {main!r}), ("optimize_cli", {opt!r})):
     spec.loader.exec_module(module)
     module.build_parser().format_help()
     if name == "cli_main":
-        for command in ("simulate", "gradient", "sweep", "reproduce", "warmup"):
+        for command in ("simulate", "bounce", "gradient", "sweep", "reproduce", "warmup"):
             try:
                 module.build_parser().parse_args([command, "--help"])
             except SystemExit:

@@ -89,7 +89,7 @@ def test_physical_scene(tmp_path):
     assert data["scales"]["height"] == pytest.approx(float(scales.height), rel=1e-12)
     physical = data["bubble_volume"] * float(scales.volume)
     assert data["bubble_volume_physical"] == pytest.approx(physical, rel=1e-12)
-    assert data["config"]["scene"] == pytest.approx({**SCENE, "density": None, "poisson": 0.5})
+    assert data["config"]["scene"] == pytest.approx({**SCENE, "density": None, "poisson": 0.5, "body_radius": None})
 
 
 def test_non_finite_values_are_written_as_null(tmp_path):

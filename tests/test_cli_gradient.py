@@ -72,7 +72,7 @@ def test_physical_gradient_on_a_pinned_grid(tmp_path):
     assert grid["rim_width"] == default_rim_width(stokes)
     for name, rel in data["rel_diff"].items():
         assert rel < 1e-3, (name, data["gradient"][name], data["fd"][name])
-    assert data["config"]["scene"] == pytest.approx({**SCENE, "density": None, "poisson": 0.5})
+    assert data["config"]["scene"] == pytest.approx({**SCENE, "density": None, "poisson": 0.5, "body_radius": None})
     assert "fd 6/6:" in stdout
 
 

@@ -1,7 +1,7 @@
 """``ehl-jax bounce``: one impact through rebound until the body leaves the film.
 
-Same flags as ``simulate``, plus ``--stop-time`` / ``--stop-gap`` (a fixed stop instead of the
-return to D(0)). Writes DIR/result.json (the bounce's numbers, the approach's under
+The parser is ``_main._add_bounce`` (same flags as ``simulate``, plus ``--stop-time`` /
+``--stop-gap``, a fixed stop instead of the return to D(0)); this module runs the command. Writes DIR/result.json (the bounce's numbers, the approach's under
 ``approach``), DIR/result.npz and DIR/summary.png (D, V and the energies against time). Only
 the standard library is imported at the top: JAX comes in when the command runs.
 """
@@ -15,37 +15,10 @@ import warnings
 
 from . import _main
 
-__all__ = ["add_bounce"]
+__all__ = ["cmd_bounce"]
 
 _ROWS = ("restitution", "velocity_end", "peak_velocity", "t_peak", "contact_time", "min_pressure",
          "energy_approach", "energy_contact", "energy_tail", "energy_error", "t_end")
-
-
-def add_bounce(sub) -> None:
-    p = sub.add_parser(
-        "bounce",
-        help="one run through rebound to separation: the coefficient of restitution",
-        description=(
-            "Run one impact to rebound onset (the bubble is measured there), then on through the "
-            "rebound until the body rises back through its starting gap D(0): status 'separated', "
-            "e = V/V0 there; 'captured' (e = 0) if V falls back through 0 first. Writes "
-            "DIR/result.json, DIR/result.npz and DIR/summary.png. Flags as for simulate."
-        ),
-    )
-    _main._add_point(p)
-    _main._add_numerics(p)
-    stop = p.add_argument_group("stop (instead of the return to D(0); give at most one)")
-    stop.add_argument("--stop-time", type=float, metavar="T",
-                      help="stop at time T from the start of the run (T units; seconds for a physical scene)")
-    stop.add_argument("--stop-gap", type=float, metavar="D",
-                      help="stop when the tip position rises through D, above the start D(0) "
-                           "(H units; metres for a physical scene)")
-    p.add_argument("--accuracy", type=float, default=0.01,
-                   help="for n < 4/3 without --body-radius: warn when 1.5 x R_out moves e by more than this "
-                        "(default 0.01)")
-    p.add_argument("--out", default="bounce-out", metavar="DIR", help="output folder (default bounce-out)")
-    _main._add_cache_flag(p)
-    p.set_defaults(func=_cmd_bounce)
 
 
 def _summary(result, wall_s: float) -> str:
@@ -97,7 +70,7 @@ def _outer_film(args, scene, n, stokes, grid, config, stops, result):
     return check
 
 
-def _cmd_bounce(args) -> int:
+def cmd_bounce(args) -> int:
     import ehl_jax
     from ehl_jax.io import atomic_dir, config_to_dict, plot_bounce, versions, write_bounce
 

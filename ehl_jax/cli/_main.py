@@ -220,9 +220,36 @@ def _add_gradient(sub) -> None:
 
 
 def _add_bounce(sub) -> None:
-    from ._bounce import add_bounce
+    p = sub.add_parser(
+        "bounce",
+        help="one run through rebound to separation: the coefficient of restitution",
+        description=(
+            "Run one impact to rebound onset (the bubble is measured there), then on through the "
+            "rebound until the body rises back through its starting gap D(0): status 'separated', "
+            "e = V/V0 there; 'captured' (e = 0) if V falls back through 0 first. Writes "
+            "DIR/result.json, DIR/result.npz and DIR/summary.png. Flags as for simulate."
+        ),
+    )
+    _add_point(p)
+    _add_numerics(p)
+    stop = p.add_argument_group("stop (instead of the return to D(0); give at most one)")
+    stop.add_argument("--stop-time", type=float, metavar="T",
+                      help="stop at time T from the start of the run (T units; seconds for a physical scene)")
+    stop.add_argument("--stop-gap", type=float, metavar="D",
+                      help="stop when the tip position rises through D, above the start D(0) "
+                           "(H units; metres for a physical scene)")
+    p.add_argument("--accuracy", type=float, default=0.01,
+                   help="for n < 4/3 without --body-radius: warn when 1.5 x R_out moves e by more than this "
+                        "(default 0.01)")
+    p.add_argument("--out", default="bounce-out", metavar="DIR", help="output folder (default bounce-out)")
+    _add_cache_flag(p)
+    p.set_defaults(func=_cmd_bounce)
 
-    add_bounce(sub)
+
+def _cmd_bounce(args) -> int:
+    from ._bounce import cmd_bounce
+
+    return cmd_bounce(args)
 
 
 def build_parser() -> argparse.ArgumentParser:
