@@ -25,7 +25,7 @@ LAYERS = {
     7: ("ehl_jax._finite_differences",),
     8: ("ehl_jax",),
     9: ("ehl_jax.io",),
-    10: ("ehl_jax.studies",),
+    10: ("ehl_jax.studies", "ehl_jax.distributed"),
     11: ("ehl_jax.cli",),
     12: ("optimize",),
 }

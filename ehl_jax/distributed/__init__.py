@@ -1,0 +1,49 @@
+"""Sweeps beyond one process, on Dask distributed: every scene one task, its row written to a
+labelled zarr store as it finishes (docs/distributed.md).
+
+Needs the ``sweep`` extra (``pip install 'ehl-jax[sweep]'``: dask[distributed], xarray, zarr,
+tqdm); importing this package does not import them (nor JAX): the names below load on first use,
+and a missing extra is an ImportError naming it.
+"""
+
+__all__ = [
+    "DaskExecutor",
+    "LocalExecutor",
+    "SCENE_KINDS",
+    "SweepReport",
+    "SweepStore",
+    "open_sweep",
+    "run_sweep",
+    "solve_scene",
+    "summary_table",
+    "write_outputs",
+]
+
+_LAZY = {
+    "DaskExecutor": "_executor",
+    "LocalExecutor": "_local",
+    "SCENE_KINDS": "_tasks",
+    "solve_scene": "_tasks",
+    "SweepStore": "_store",
+    "open_sweep": "_store",
+    "SweepReport": "_run",
+    "run_sweep": "_run",
+    "summary_table": "_run",
+    "write_outputs": "_run",
+}
+
+
+def __getattr__(name):
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

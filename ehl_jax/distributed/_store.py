@@ -1,0 +1,162 @@
+"""The labelled store of a sweep: an xarray Dataset in zarr, dimensions n x St, one variable per
+observable, written one scene at a time as the scenes finish.
+
+Layout: zarr format 2 (its fixed-length strings have a stable specification; format 3 warns that
+they do not), every variable chunked (1, 1), so that writing a scene touches only that scene's
+chunks and no finished row is ever rewritten. ``status`` is the run's ``Status`` code, -1 for a
+scene not yet finished; a scene's status is written last, after its observables, so a scene
+counts as finished only once all of it is on disk. Attributes: ``ehl_jax_sweep`` (the settings:
+the axes, the scene kind, the grid and the solver, as JSON) and ``versions`` (JSON).
+
+Open it with ``xr.open_zarr(path)`` (status and step counts of unfinished scenes read as NaN) or
+``open_sweep(path)`` (the raw codes, -1 unfinished).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .._results import SCALAR_FIELDS, SimulationResult
+from .._status import Status
+from ._deps import require
+
+__all__ = ["SweepStore", "open_sweep", "PENDING", "STORE_ATTR"]
+
+PENDING = -1
+STORE_ATTR = "ehl_jax_sweep"
+MESSAGE_CHARS = 400
+_COORDS = ("n", "St")
+
+
+def _variables() -> dict[str, tuple[np.dtype, object]]:
+    """name -> (dtype, fill) of every stored variable, in row order."""
+    kinds = SimulationResult.__annotations__
+    out = {"status": (np.dtype(np.int8), PENDING)}
+    for name in SCALAR_FIELDS:
+        if name in ("n", "stokes", "status"):
+            continue
+        kind = kinds[name]
+        if kind == "str":
+            out[name] = (np.dtype(f"<U{MESSAGE_CHARS}"), "")
+        elif kind == "int":
+            out[name] = (np.dtype(np.int64), -1)
+        else:
+            out[name] = (np.dtype(np.float64), math.nan)
+    out["ok"] = (np.dtype(np.int8), PENDING)
+    out["wall_s"] = (np.dtype(np.float64), math.nan)
+    return out
+
+
+VARIABLES = _variables()
+
+
+def _flatten(data, prefix: str = "") -> dict:
+    if isinstance(data, dict):
+        out = {}
+        for key, value in data.items():
+            out.update(_flatten(value, f"{prefix}{key}."))
+        return out
+    return {prefix[:-1]: data}
+
+
+def _differences(ours: dict, theirs: dict) -> list[str]:
+    a, b = _flatten(ours), _flatten(theirs)
+    return [f"{key}: {a.get(key)!r} here, {b.get(key)!r} in the store" for key in sorted(set(a) | set(b))
+            if a.get(key) != b.get(key)]
+
+
+def _create(path: Path, exponents, stokes, settings: dict, versions: dict) -> None:
+    xr = require("xarray")
+    require("zarr")
+    shape = (len(exponents), len(stokes))
+    data = {name: (_COORDS, np.full(shape, fill, dtype)) for name, (dtype, fill) in VARIABLES.items()}
+    attrs = {STORE_ATTR: json.dumps(settings, sort_keys=True), "versions": json.dumps(versions, sort_keys=True),
+             "status_codes": json.dumps({status.name: int(status) for status in Status} | {"pending": PENDING})}
+    ds = xr.Dataset(data, coords={"n": list(exponents), "St": list(stokes)}, attrs=attrs)
+    encoding = {name: {"chunks": (1, 1)} for name in VARIABLES}
+    for name, (dtype, fill) in VARIABLES.items():
+        if dtype.kind == "i":
+            encoding[name]["_FillValue"] = fill
+    ds.to_zarr(path, mode="w-", zarr_format=2, consolidated=True, encoding=encoding)
+
+
+class SweepStore:
+    """A sweep's zarr store, open for writing rows. ``open`` creates it or checks that it was
+    written by the same sweep (same settings)."""
+
+    def __init__(self, path: Path, exponents: tuple, stokes: tuple):
+        zarr = require("zarr")
+        self.path = path
+        self.exponents = exponents
+        self.stokes_numbers = stokes
+        group = zarr.open_group(str(path), mode="r+", zarr_format=2)
+        self._arrays = {name: group[name] for name in VARIABLES}
+
+    @classmethod
+    def open(cls, path, exponents, stokes, settings: dict, versions: dict) -> SweepStore:
+        """The store at ``path``: created with the axes, settings and versions when missing,
+        else checked (a ValueError naming the path and the differing settings when another
+        sweep wrote it; the store is left as it is)."""
+        path = Path(path)
+        if not path.exists():
+            _create(path, exponents, stokes, settings, versions)
+        else:
+            found = _read_settings(path)
+            differences = _differences(settings, found)
+            if differences:
+                raise ValueError(
+                    f"store={str(path)!r}: written by a sweep with other settings ({'; '.join(differences[:4])}"
+                    f"{'; ...' if len(differences) > 4 else ''}); give another output folder or delete it"
+                )
+        return cls(path, tuple(exponents), tuple(stokes))
+
+    def statuses(self) -> np.ndarray:
+        """The (n, St) array of status codes (-1: not finished)."""
+        return np.asarray(self._arrays["status"][...])
+
+    def pending(self) -> list[tuple[int, int]]:
+        """(i, j) of the scenes not yet finished, n-major."""
+        return [tuple(int(k) for k in index) for index in np.argwhere(self.statuses() == PENDING)]
+
+    def write(self, i: int, j: int, row: dict) -> None:
+        """Write scene (i, j)'s row; its status last (the mark that the row is complete)."""
+        for name, array in self._arrays.items():
+            if name == "status":
+                continue
+            value = row.get(name, VARIABLES[name][1])
+            if name == "message":
+                value = str(value)[:MESSAGE_CHARS]
+            array[i, j] = value
+        self._arrays["status"][i, j] = int(Status[row["status"]])
+
+    def rows(self) -> list[dict]:
+        """Every finished scene's row, n-major (keys n, St, status (name), ok (bool), ...)."""
+        values = {name: np.asarray(array[...]) for name, array in self._arrays.items()}
+        rows = []
+        for i, j in np.argwhere(values["status"] != PENDING):
+            row = {"n": self.exponents[i], "St": self.stokes_numbers[j]}
+            for name in VARIABLES:
+                value = values[name][i, j].item()
+                row[name] = Status(value).name if name == "status" else bool(value) if name == "ok" else value
+            rows.append(row)
+        return rows
+
+
+def _read_settings(path: Path) -> dict:
+    zarr = require("zarr")
+    try:
+        attrs = dict(zarr.open_group(str(path), mode="r", zarr_format=2).attrs)
+        return json.loads(attrs[STORE_ATTR])
+    except (KeyError, ValueError, TypeError, OSError, zarr.errors.BaseZarrError):
+        raise ValueError(f"store={str(path)!r}: exists but is not a sweep store; give another output folder") from None
+
+
+def open_sweep(path):
+    """The sweep store at ``path`` as an xarray Dataset, raw (status -1 and step counts -1 for
+    the scenes not finished), loaded into memory."""
+    xr = require("xarray")
+    return xr.open_zarr(str(path), mask_and_scale=False).load()

@@ -1,0 +1,77 @@
+"""The unit of work of a distributed sweep: one scene spec in, one row dict out.
+
+A scene spec is a small dict, ``{"kind": "dimensionless", "n": 2.0, "St": 1000.0}``; its kind
+names the function in ``SCENE_KINDS`` that runs it, so that a new kind of scene (a physical
+scene, a bounce) is one more entry. The numerical settings travel as JSON-ready dicts (the
+grid and the SolverConfig by name, ``settings_of``), and each process builds its GridConfig and
+SolverConfig from them once (``configs_of``): every task of a process then calls the jitted
+solve with the same static arguments, so that it compiles once per (solver, grid size) and
+process, and reuses it.
+
+Nothing here imports JAX at module level: a Dask worker unpickles ``solve_scene`` (by
+reference) before its first JAX import, after its set-up has turned on the compilation cache.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+__all__ = ["SCENE_KINDS", "dimensionless_scene", "row_of", "settings_of", "configs_of", "solve_scene"]
+
+
+def dimensionless_scene(n: float, stokes: float) -> dict:
+    """The spec of the dimensionless power-law scene (n, St)."""
+    return {"kind": "dimensionless", "n": float(n), "St": float(stokes)}
+
+
+def _run_dimensionless(spec: dict, grid, config):
+    from .._simulate import simulate_dimensionless
+
+    return simulate_dimensionless(spec["n"], spec["St"], config=config, grid=grid)
+
+
+# scene kind -> function(spec, grid, config) -> SimulationResult
+SCENE_KINDS = {"dimensionless": _run_dimensionless}
+
+
+def settings_of(grid, config) -> dict:
+    """The grid and solver settings as JSON-ready dicts (``configs_of`` builds them back)."""
+    from ..io._settings import config_to_settings, grid_to_dict
+
+    return {"grid": grid_to_dict(grid), "config": config_to_settings(config)}
+
+
+_CONFIGS: dict[str, tuple] = {}
+
+
+def configs_of(settings: dict) -> tuple:
+    """(GridConfig, SolverConfig) of ``settings``, built once per process and settings."""
+    key = json.dumps(settings, sort_keys=True)
+    if key not in _CONFIGS:
+        from ..io._settings import config_from_settings, grid_from_dict
+
+        _CONFIGS[key] = (grid_from_dict(settings["grid"]), config_from_settings(settings["config"]))
+    return _CONFIGS[key]
+
+
+def row_of(result) -> dict:
+    """The scalars of a SimulationResult (``SCALAR_FIELDS``, St for stokes) and ``ok``."""
+    from .._results import SCALAR_FIELDS
+
+    row = {("St" if name == "stokes" else name): getattr(result, name) for name in SCALAR_FIELDS}
+    row["ok"] = bool(result.ok)
+    return row
+
+
+def solve_scene(spec: dict, settings: dict) -> dict:
+    """Run one scene: its row (``row_of``) plus ``wall_s``, the seconds the run took here."""
+    try:
+        run = SCENE_KINDS[spec["kind"]]
+    except KeyError:
+        raise ValueError(f"scene kind={spec.get('kind')!r}: allowed are {', '.join(SCENE_KINDS)}") from None
+    grid, config = configs_of(settings)
+    start = time.perf_counter()
+    row = row_of(run(spec, grid, config))
+    row["wall_s"] = time.perf_counter() - start
+    return row
