@@ -42,6 +42,7 @@ from ._status import Status
 __all__ = [
     "SweepResult",
     "sweep",
+    "solve_scene",
     "solve_batch",
     "solve_independent",
     "stack",
@@ -232,6 +233,25 @@ def _run_batch(scenes, real: int, config: SolverConfig, devices) -> list[Simulat
     ]
 
 
+def solve_scene(scene: tuple[float, float], grid: GridConfig, config: SolverConfig) -> SimulationResult:
+    """One (n, St) scene, unbatched: the task that ``sweep(..., executor=...)`` maps."""
+    n, stokes = scene
+    model = discretise(grid, n, stokes)
+    forcing = power_law_forcing(model, n, stokes)
+    return build_result(solve(forcing, model, config), forcing, model, n, config.initial_position)
+
+
+def _sweep_mapped(exponents, stokes_numbers, grid, config, executor) -> SweepResult:
+    if not callable(getattr(executor, "map", None)):
+        raise ValueError(f"executor={executor!r}: must have a map(fn, items, *args) method")
+    scenes = [(n, stokes) for n in exponents for stokes in stokes_numbers]
+    for n, stokes in scenes[:1]:
+        discretise(grid, n, stokes)  # a bad grid fails before any task
+    results = tuple(executor.map(solve_scene, scenes, grid, config))
+    return SweepResult(exponents=tuple(exponents), stokes_numbers=tuple(stokes_numbers), results=results,
+                       batch_size=1, batches=len(scenes), devices=1)
+
+
 def sweep(
     exponents: Sequence[float],
     stokes_numbers: Sequence[float],
@@ -239,6 +259,7 @@ def sweep(
     grid: GridConfig = GridConfig(),
     config: SolverConfig = SolverConfig(),
     batch_size: int | None = None,
+    executor=None,
 ) -> SweepResult:
     """Run every (n, St) pair of ``exponents`` x ``stokes_numbers`` (dimensionless) to rebound
     onset, ``batch_size`` scenes per vmapped solve (None: all in one batch). Results come in
@@ -248,9 +269,19 @@ def sweep(
     With several local devices each batch is split over them (its width rounded up to a
     multiple of the device count). Changing the batch width, the grid size or a SolverConfig
     field recompiles; n and St do not. Raises ValueError on bad input, naming the parameter.
+
+    executor: instead of the batches, one unbatched task per scene (``solve_scene``) through
+    ``executor.map(fn, items, *args)`` (results in order), e.g. an
+    ``ehl_jax.distributed.DaskExecutor``: the results then equal those of the serial loop, bit
+    for bit (batch_size 1, one batch per scene).
     """
     exponents = check_exponents(exponents)
     stokes_numbers = check_stokes_numbers(stokes_numbers)
+    if executor is not None:
+        if batch_size is not None:
+            raise ValueError(f"batch_size={batch_size!r} with an executor: the executor runs one scene a task")
+        check_config(config)
+        return _sweep_mapped(exponents, stokes_numbers, grid, config, executor)
     devices = jax.local_devices()
     size, _ = batch_plan(len(exponents) * len(stokes_numbers), batch_size, len(devices))
     check_config(config)

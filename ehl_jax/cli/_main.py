@@ -11,8 +11,10 @@ Commands:
     reproduce  the paper's figures 2 and 3, its table (as printed and in full), converged
                values with error bars, its first-order scheme beside them and an n-sweep;
                writes report.md, report.json and PNGs (--quick: a CI-sized preset).
-    sweep      every (n, St) of two lists, batched with jax.vmap; writes sweep.json and
-               sweep.png.
+    sweep      every (n, St) of two lists, one task per scene on Dask (--workers K local
+               processes, default one per core, or --scheduler ADDRESS), each row written to
+               sweep.zarr as it finishes (a rerun skips finished rows); --batch: batched with
+               jax.vmap in this process; writes sweep.json and sweep.png.
 
 ``main(argv)`` returns the exit code: 0 when the run ends in rebound or contact, 1 when the
 solver reports a failure (the outputs are still written), 2 on bad input (printed as
@@ -620,11 +622,14 @@ def _cmd_gradient(args) -> int:
 def _add_sweep(sub) -> None:
     p = sub.add_parser(
         "sweep",
-        help="every (n, St) pair of two lists, solved in vmapped batches",
-        description="Run every pair of --n x --stokes (dimensionless) to rebound onset, batches of scenes "
-        "solved together with jax.vmap (split over the local devices when there are several), and write "
-        "DIR/sweep.json (one row per scene, settings, versions) and DIR/sweep.png (bubble volume and dimple "
-        "depth against n, one line per St).",
+        help="every (n, St) pair of two lists, one Dask task per scene (or vmapped batches)",
+        description="Run every pair of --n x --stokes (dimensionless) to rebound onset. By default each "
+        "scene is one task on Dask distributed: a local cluster of --workers single-threaded worker processes "
+        "(default one per core), or the cluster at --scheduler ADDRESS. Each row is written to DIR/sweep.zarr "
+        "(an xarray Dataset, n x St) as its scene finishes; run the same command again after an interruption "
+        "and only the missing scenes run. --batch (or --batch-size) solves the scenes in vmapped batches in "
+        "this process instead (no store). Both write DIR/sweep.json (one row per scene, settings, versions) "
+        "and DIR/sweep.png (bubble volume and dimple depth against n, one line per St).",
     )
     p.add_argument(
         "--n", default="1.5,2,3,6", metavar="LIST", help="comma-separated exponents in [1, 16] (default 1.5,2,3,6)"
@@ -635,7 +640,17 @@ def _add_sweep(sub) -> None:
     num = _add_numerics(p)
     num.add_argument("--cells", dest="grid", type=int, default=argparse.SUPPRESS, metavar="N", help="as --grid")
     num.add_argument("--max-steps", type=int, metavar="M", help="solver step limit per scene (default 4096)")
-    num.add_argument("--batch-size", type=int, metavar="B", help="scenes per vmapped solve (default all)")
+    run = p.add_argument_group("execution")
+    run.add_argument("--workers", type=int, metavar="K",
+                     help="local Dask worker processes, one thread each (default: one per core)")
+    run.add_argument("--scheduler", metavar="ADDRESS",
+                     help="join the Dask cluster at this scheduler address (e.g. tcp://host:8786) instead")
+    run.add_argument("--timeout", type=float, default=30.0, metavar="S",
+                     help="seconds to wait for the scheduler (default 30)")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    run.add_argument("--batch", action="store_true",
+                     help="vmapped batches in this process instead of Dask (no store, no restart)")
+    run.add_argument("--batch-size", type=int, metavar="B", help="scenes per vmapped solve (default all; implies --batch)")
     p.add_argument("--out", default="runs/sweep", metavar="DIR", help="output folder (default runs/sweep)")
     _add_cache_flag(p)
     p.set_defaults(func=_cmd_sweep)
@@ -663,10 +678,25 @@ def _sweep_inputs(args):
     for flag, value in (("--batch-size", args.batch_size), ("--max-steps", args.max_steps)):
         if value is not None and value < 1:
             raise ValueError(f"{flag} {value}: must be >= 1")
+    _check_execution(args)
     grid, config = _configs(args)
     if args.max_steps is not None:
         config = dataclasses.replace(config, max_steps=args.max_steps)
     return exponents, stokes, grid, config
+
+
+def _check_execution(args) -> None:
+    """--workers, --scheduler, --timeout and --batch together; ValueError naming the flag."""
+    args.batch = args.batch or args.batch_size is not None
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers {args.workers}: must be a positive integer")
+    if args.workers is not None and args.scheduler is not None:
+        raise ValueError("--workers and --scheduler: give one (the cluster at the scheduler has its own workers)")
+    if args.batch and (args.workers is not None or args.scheduler is not None):
+        flag = "--workers" if args.workers is not None else "--scheduler"
+        raise ValueError(f"--batch (or --batch-size) and {flag}: the batch runs in this process; give one")
+    if not (args.timeout > 0 and math.isfinite(args.timeout)):
+        raise ValueError(f"--timeout {args.timeout:g}: must be a positive number of seconds")
 
 
 def _sweep_table(result) -> str:
@@ -681,13 +711,15 @@ def _sweep_table(result) -> str:
 
 
 def _cmd_sweep(args) -> int:
+    exponents, stokes, grid, config = _sweep_inputs(args)
+    if not args.batch:
+        return _cmd_sweep_dask(args, exponents, stokes, grid, config)
     import jax
 
     from ehl_jax.io import config_to_dict, versions
     from ehl_jax._sweep import batch_plan, sweep
     from ehl_jax.studies.sweep_output import plot_sweep, write_sweep
 
-    exponents, stokes, grid, config = _sweep_inputs(args)
     devices = jax.local_device_count()
     width, batches = batch_plan(len(exponents) * len(stokes), args.batch_size, devices)
     print(
@@ -705,6 +737,44 @@ def _cmd_sweep(args) -> int:
     png_path = plot_sweep(result, Path(args.out) / "sweep.png")
     print(f"wrote {json_path}, {png_path.name}")
     return 0 if result.ok else 1
+
+
+def _cmd_sweep_dask(args, exponents, stokes, grid, config) -> int:
+    """``ehl-jax sweep`` on Dask: rows to DIR/sweep.zarr as they finish, then sweep.json/png."""
+    from ehl_jax.io import config_to_dict, versions
+
+    try:
+        from ehl_jax.distributed import DaskExecutor, run_sweep, summary_table, write_outputs
+        from ehl_jax.distributed._executor import distributed
+    except ImportError as exc:
+        raise ValueError(str(exc)) from None
+    store = Path(args.out) / "sweep.zarr"
+    executor = DaskExecutor(args.workers, scheduler=args.scheduler, timeout=args.timeout,
+                            cache=args.cache_dir is not None)
+    print(
+        f"sweeping {len(exponents) * len(stokes)} scenes (n = {','.join(f'{n:g}' for n in exponents)} x St = "
+        f"{','.join(f'{s:g}' for s in stokes)}, N={grid.n_cells}) on {executor.describe()}, one task per scene, "
+        f"rows to {store}; each worker compiles once (~20-40 s; seconds from the compilation cache)",
+        flush=True,
+    )
+    try:
+        report = run_sweep(exponents, stokes, store, grid=grid, config=config, executor=executor,
+                           progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished rows are kept in {store}; run the same command again to finish",
+              file=sys.stderr)
+        return 130
+    except (distributed.KilledWorker, OSError, TimeoutError) as exc:
+        print(f"error: {type(exc).__name__}: {exc}; the finished rows are kept in {store}, run the same "
+              "command again to go on", file=sys.stderr)
+        return 1
+    finally:
+        executor.close()
+    print(summary_table(report))
+    extra = dict(config=config_to_dict(grid, config), versions=versions())
+    json_path, png_path = write_outputs(report, args.out, **extra)
+    print(f"wrote {json_path}, {png_path.name}, {store.name}")
+    return 0 if report.ok else 1
 
 
 def _prepare(args) -> None:

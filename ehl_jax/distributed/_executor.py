@@ -19,6 +19,7 @@ import os
 from collections.abc import Iterator, Sequence
 
 from ._deps import require
+from ._tasks import register_pickling
 
 __all__ = ["DaskExecutor", "WorkerSetup", "check_workers", "default_workers"]
 
@@ -109,6 +110,7 @@ class DaskExecutor:
                 dashboard_address=None, silence_logs=logging.ERROR,
             )
             self.client = distributed.Client(self._cluster, set_as_default=False)
+        register_pickling()
         self.client.register_plugin(WorkerSetup(cache=self.cache, pin=self.pin and self._cluster is not None))
         return self
 

@@ -108,18 +108,24 @@ def run_sweep(
     check_config(config)
     discretise(grid, exponents[0], stokes_numbers[0])  # a bad grid fails here
     settings = settings_of(grid, config)
-    store = SweepStore.open(store, exponents, stokes_numbers,
-                            {"kind": "dimensionless", "n": exponents, "St": stokes_numbers, **settings}, _versions())
-    pending = store.pending()
+    sweep_settings = {"kind": "dimensionless", "n": exponents, "St": stokes_numbers, **settings}
     scenes = len(exponents) * len(stokes_numbers)
     start = time.perf_counter()
-    executor, owned = _open_executor(executor, workers, scheduler) if pending else (None, False)
+    exists = SweepStore.check(store, sweep_settings)  # before any cluster starts
+    if exists and not SweepStore(Path(store), tuple(exponents), tuple(stokes_numbers)).pending():
+        executor, owned = None, False
+    else:
+        executor, owned = _open_executor(executor, workers, scheduler)
     scene_s = 0.0
     try:
+        if executor is not None and hasattr(executor, "start"):
+            executor.start()  # an unreachable scheduler fails here, before the store is made
+        store = SweepStore.open(store, exponents, stokes_numbers, sweep_settings, _versions())
+        pending = store.pending()
         if pending:
             specs = [dimensionless_scene(exponents[i], stokes_numbers[j]) for i, j in pending]
             # the costly scenes first (the step count grows with St, then n): a shorter tail
-            priorities = [-sorted(stokes_numbers).index(spec["St"]) for spec in specs]
+            priorities = [sorted(stokes_numbers).index(spec["St"]) for spec in specs]
             with _progress(scenes, scenes - len(pending), progress) as bar:
                 scene_s = _drain(executor, specs, settings, priorities, pending, store, bar, on_row)
     finally:

@@ -96,22 +96,28 @@ class SweepStore:
         group = zarr.open_group(str(path), mode="r+", zarr_format=2)
         self._arrays = {name: group[name] for name in VARIABLES}
 
+    @staticmethod
+    def check(path, settings: dict) -> bool:
+        """Whether a store of this sweep exists at ``path`` (False: none there); a ValueError
+        naming the path and the differing settings when another sweep wrote it."""
+        path = Path(path)
+        if not path.exists():
+            return False
+        differences = _differences(settings, _read_settings(path))
+        if differences:
+            raise ValueError(
+                f"store={str(path)!r}: written by a sweep with other settings ({'; '.join(differences[:4])}"
+                f"{'; ...' if len(differences) > 4 else ''}); give another output folder or delete it"
+            )
+        return True
+
     @classmethod
     def open(cls, path, exponents, stokes, settings: dict, versions: dict) -> SweepStore:
         """The store at ``path``: created with the axes, settings and versions when missing,
-        else checked (a ValueError naming the path and the differing settings when another
-        sweep wrote it; the store is left as it is)."""
+        else checked (``check``; the store is left as it is when it fails)."""
         path = Path(path)
-        if not path.exists():
+        if not cls.check(path, settings):
             _create(path, exponents, stokes, settings, versions)
-        else:
-            found = _read_settings(path)
-            differences = _differences(settings, found)
-            if differences:
-                raise ValueError(
-                    f"store={str(path)!r}: written by a sweep with other settings ({'; '.join(differences[:4])}"
-                    f"{'; ...' if len(differences) > 4 else ''}); give another output folder or delete it"
-                )
         return cls(path, tuple(exponents), tuple(stokes))
 
     def statuses(self) -> np.ndarray:

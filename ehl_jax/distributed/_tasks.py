@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import time
 
-__all__ = ["SCENE_KINDS", "dimensionless_scene", "row_of", "settings_of", "configs_of", "solve_scene"]
+__all__ = ["SCENE_KINDS", "dimensionless_scene", "row_of", "settings_of", "configs_of", "solve_scene", "register_pickling"]
 
 
 def dimensionless_scene(n: float, stokes: float) -> dict:
@@ -75,3 +75,21 @@ def solve_scene(spec: dict, settings: dict) -> dict:
     row = row_of(run(spec, grid, config))
     row["wall_s"] = time.perf_counter() - start
     return row
+
+
+def _stepsize_tol():
+    """diffrax's "tolerances of the step-size controller" marker (a singleton, compared by
+    identity, so it must unpickle to the one object)."""
+    import diffrax
+
+    return diffrax.with_stepsize_controller_tols(diffrax.VeryChord)().atol
+
+
+def register_pickling() -> None:
+    """Make SolverConfig objects survive pickling (for ``ehl_jax.sweep(..., executor=...)``):
+    diffrax's step-size-tolerance marker unpickles as a copy, which diffrax no longer recognises
+    (a failed solve); registered here, it unpickles as the singleton, and an unpickled config
+    equals the original (so a worker's jit cache hits)."""
+    import copyreg
+
+    copyreg.pickle(type(_stepsize_tol()), lambda marker: (_stepsize_tol, ()))
