@@ -36,6 +36,7 @@ from ._checks import N_RANGE, check_config
 from ._discretise import GridConfig, discretise
 from ._dynamics import Discretisation, Forcing
 from ._results import SimulationResult, build_result
+from ._simulate import simulate_dimensionless
 from ._solve import SolverConfig, Trajectory, power_law_forcing, solve
 from ._status import Status
 
@@ -236,9 +237,7 @@ def _run_batch(scenes, real: int, config: SolverConfig, devices) -> list[Simulat
 def solve_scene(scene: tuple[float, float], grid: GridConfig, config: SolverConfig) -> SimulationResult:
     """One (n, St) scene, unbatched: the task that ``sweep(..., executor=...)`` maps."""
     n, stokes = scene
-    model = discretise(grid, n, stokes)
-    forcing = power_law_forcing(model, n, stokes)
-    return build_result(solve(forcing, model, config), forcing, model, n, config.initial_position)
+    return simulate_dimensionless(n, stokes, config=config, grid=grid)
 
 
 def _sweep_mapped(exponents, stokes_numbers, grid, config, executor) -> SweepResult:

@@ -49,15 +49,19 @@ class WorkerSetup(distributed.WorkerPlugin):
 
     name = "ehl-jax-setup"
 
-    def __init__(self, cache: bool = True, pin: bool = False):
+    def __init__(self, cache=True, pin: bool = False):
         self.cache = cache
         self.pin = pin
 
     def setup(self, worker) -> None:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-        from .._cache import prepare_cli
+        from .._cache import _errors_in_graph, enable_compilation_cache
 
-        prepare_cli(no_cache=not self.cache)
+        _errors_in_graph()  # as the command lines: the solve has no host callback, so it is cached
+        if self.cache is True:
+            enable_compilation_cache()
+        elif self.cache:
+            enable_compilation_cache(self.cache)
         if self.pin and hasattr(os, "sched_setaffinity"):
             cores = sorted(os.sched_getaffinity(0))
             index = worker.name if isinstance(worker.name, int) else hash(worker.name)
@@ -71,14 +75,15 @@ class DaskExecutor:
     one thread. scheduler: the address of an existing cluster's scheduler instead (e.g.
     ``tcp://10.0.0.5:8786``, or a dask-jobqueue cluster's ``scheduler_address``); give one of
     the two. timeout: seconds to wait for the scheduler. cache: the persistent compilation cache
-    in every worker. pin: pin each local worker to its own core.
+    in every worker: True (the command lines' folder: EHL_JAX_CACHE_DIR or the user's cache),
+    False, or a folder. pin: pin each local worker to its own core.
 
     Starts on ``start()`` or ``with DaskExecutor(...) as executor:``; ``close()`` stops the
     embedded cluster (a joined cluster is left running). ``client``: the distributed Client.
     """
 
     def __init__(self, workers: int | None = None, *, scheduler: str | None = None,
-                 timeout: float = DEFAULT_TIMEOUT_S, cache: bool = True, pin: bool = False):
+                 timeout: float = DEFAULT_TIMEOUT_S, cache=True, pin: bool = False):
         self.workers = check_workers(workers)
         if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
             raise ValueError(f"scheduler={scheduler!r}: must be an address such as tcp://host:8786")
@@ -108,6 +113,9 @@ class DaskExecutor:
             self._cluster = distributed.LocalCluster(
                 n_workers=self.workers or default_workers(), threads_per_worker=1, processes=True,
                 dashboard_address=None, silence_logs=logging.ERROR,
+                # no dashboard; the scheduler's small HTTP server on a free port (its default,
+                # 8787, warns when taken, e.g. by another cluster on the machine)
+                scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
             )
             self.client = distributed.Client(self._cluster, set_as_default=False)
         register_pickling()
