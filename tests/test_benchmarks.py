@@ -27,6 +27,7 @@ SCRIPTS = {
     "auto_resolution": "auto_resolution.json",
     "jacobian": "jacobian.json",
     "rosenbrock": "rosenbrock.json",
+    "executor": "executor_quick.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
