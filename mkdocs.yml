@@ -18,6 +18,7 @@ nav:
   - Benchmarks: benchmarks.md
   - Reproducing the paper: reproduction.md
   - Shape design: design.md
+  - Distributed sweeps: distributed.md
   - API reference: api.md
 
 exclude_docs: |

@@ -10,9 +10,11 @@ zarr store, so each pays the same row writes:
                task per scene (K = 1, 2; and 2 with each worker pinned to its own core);
     batch      ``ehl_jax.sweep``: all 16 in one vmapped solve in this process (no store).
 
-Each way is warmed up first (every worker runs one scene: JAX import, trace, compile or cache
-load), timed apart as its start-up. Then the ways are timed in turn, ``--repeats`` rounds;
-reported are the median throughputs (scenes/s) and their ratios to the serial loop's. The
+The ways are timed in turn, ``--repeats`` rounds, one cluster at a time: each Dask way starts
+its cluster and warms it up (every worker runs one scene: JAX import, trace, and compile, or a
+load from the benchmark's compilation cache after the first round), timed apart as its
+start-up, then runs the sweep and closes. Reported are the median throughputs (scenes/s) and
+their ratios to the serial loop's. The
 executor's per-scene overhead is measured three ways: the 1-worker sweep's wall time minus the
 scenes' own run times (measured inside the worker), per scene; a round trip of a trivial task
 (``abs``) through the 2-worker cluster; and one row written to the store. The load averages
@@ -22,7 +24,7 @@ From the measured per-scene cost, start-up and overheads, ``projection`` works o
 a map of 10^5 scenes would run on N nodes (the cores per node are an assumption, stated).
 
     python benchmarks/executor.py --quick   # N = 32, 4 scenes, serial and 1 worker, one round
-    python benchmarks/executor.py           # the full preset above (about 5 minutes here)
+    python benchmarks/executor.py           # the full preset above (about 6 minutes here)
 
 Writes executor.json (executor_quick.json for --quick) and executor.png under --out.
 """
@@ -63,11 +65,11 @@ def _load() -> list[float]:
     return [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else []
 
 
-def _executor(way: str):
+def _executor(way: str, cache: Path):
     if way == "serial":
         return LocalExecutor()
     workers = int(way[4])
-    return DaskExecutor(workers, pin=way.endswith("pinned")).start()
+    return DaskExecutor(workers, pin=way.endswith("pinned"), cache=str(cache)).start()
 
 
 def _warm(executor, spec: dict, settings: dict) -> None:
@@ -120,38 +122,45 @@ def _same_rows(a, b) -> bool:
 
 
 def measure(preset: dict, scratch: Path, log=print) -> dict:
+    """Every round: each way in turn, a cluster started (and closed) for each Dask way, so that
+    no idle cluster runs beside the measured one; start-ups are timed per round (the first
+    compiles, later ones load the compiled solve from the round-one compilation cache)."""
     exponents, stokes = preset["exponents"], preset["stokes"]
     grid = ehl_jax.GridConfig(n_cells=preset["cells"])
     settings = settings_of(grid, ehl_jax.SolverConfig())
     spec = dimensionless_scene(exponents[0], stokes[0])
     scenes = len(exponents) * len(stokes)
+    cache = scratch / "jax-cache"
     # the client's own first use of the store (importing xarray and zarr) before any timing
     _store_write_s([{"status": "rebound"}], exponents[:1], stokes[:1], settings, scratch)
-    executors, startup = {}, {}
-    for way in preset["ways"]:
-        if way == "batch":
-            _, startup[way] = timed(lambda: ehl_jax.sweep(exponents, stokes, grid=grid))
-        else:
-            executors[way], started = timed(lambda: _executor(way))
-            _, warm = timed(lambda: _warm(executors[way], spec, settings))
-            startup[way] = started + warm
-        log(f"  {way}: start-up (cluster, import, trace, compile) {startup[way]:.1f} s", flush=True)
     runs = {way: [] for way in preset["ways"]}
+    startup = {way: [] for way in preset["ways"]}
+    identical = {way: True for way in preset["ways"] if way not in ("serial", "batch")}
+    noop_s = noop_way = None
     for k in range(preset["repeats"]):
         for way in preset["ways"]:
-            run = _batch(exponents, stokes, grid) if way == "batch" else _sweep(executors[way], exponents, stokes,
-                                                                                  grid, scratch)
+            if way == "batch":
+                if k == 0:
+                    startup[way].append(timed(lambda: ehl_jax.sweep(exponents, stokes, grid=grid))[1])
+                run = _batch(exponents, stokes, grid)
+            else:
+                executor, started = timed(lambda: _executor(way, cache))
+                _, warm = timed(lambda: _warm(executor, spec, settings))
+                if way == "serial" and k > 0:
+                    warm = 0.0  # compiled in round one, in this process
+                startup[way].append(started + warm)
+                run = _sweep(executor, exponents, stokes, grid, scratch)
+                if way.startswith("dask") and (noop_way is None or (way == "dask2" and noop_way != way)):
+                    noop_s, noop_way = _noop_round_trip(executor, preset["noop_tasks"]), way
+                executor.close()
             runs[way].append(run)
-            log(f"  round {k + 1}: {way:<13} {run['wall_s']:6.2f} s  {scenes / run['wall_s']:5.2f} scenes/s  "
+            log(f"  round {k + 1}: {way:<13} start-up {startup[way][-1] if len(startup[way]) > k else 0:5.1f} s, "
+                f"sweep {run['wall_s']:6.2f} s  {scenes / run['wall_s']:5.2f} scenes/s  "
                 f"load {run['load_before']} -> {run['load_after']}", flush=True)
-    noop_way = "dask2" if "dask2" in executors else next(w for w in executors if w.startswith("dask"))
-    noop_s = _noop_round_trip(executors[noop_way], preset["noop_tasks"])
     serial_rows = runs["serial"][-1]["rows"]
+    for way in identical:
+        identical[way] = all(_same_rows(run["rows"], serial_rows) for run in runs[way])
     write_s = _store_write_s(serial_rows, exponents, stokes, settings, scratch)
-    identical = {way: all(_same_rows(run["rows"], serial_rows) for run in runs[way])
-                 for way in executors if way != "serial"}
-    for executor in executors.values():
-        executor.close()
     return summarise(preset, runs, startup, noop_s, noop_way, write_s, identical, scenes)
 
 
@@ -188,7 +197,7 @@ def projection(out: dict) -> dict:
     trip, measured on 2 local workers: an upper bound on a scheduler's per-task cost)."""
     cost = out["serial_scene_s"]
     overhead = out.get("dask1_overhead_per_scene_s", out["noop_task_s"])
-    start = out["startup_s"].get("dask2", max(out["startup_s"].values()))
+    start = min(out["startup_s"].get("dask2", out["startup_s"]["dask1"]))  # from the cache
     client_bound = SCENES_ON_PAPER * out["store_write_s"]
     scheduler_bound = SCENES_ON_PAPER * out["noop_task_s"]
     rows = []

@@ -234,3 +234,16 @@ def test_cli_joins_a_cluster_and_resumes(executor, serial, tmp_path, capsys):
     assert data["ok"] is True and len(data["table"]) == SCENES and data["config"]["grid"]["n_cells"] == 32
     assert (tmp_path / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(argv) == 0 and "0 computed, 6 already in the store" in capsys.readouterr().out
+
+
+def test_the_package_imports_without_the_extra(monkeypatch):
+    code = ("import sys, ehl_jax, ehl_jax.distributed, ehl_jax.cli; "
+            "loaded = {'dask', 'distributed', 'xarray', 'zarr', 'tqdm', 'jax'} & set(sys.modules); "
+            "assert not loaded, loaded")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    from ehl_jax.distributed._deps import require
+
+    monkeypatch.setitem(sys.modules, "tqdm", None)  # as if not installed
+    with pytest.raises(ImportError, match=r"needs 'tqdm'.*pip install 'ehl-jax\[sweep\]'"):
+        require("tqdm")

@@ -47,3 +47,13 @@ def __getattr__(name):
 
 def __dir__():
     return sorted(set(globals()) | set(__all__))
+
+
+from typing import TYPE_CHECKING  # noqa: E402
+
+if TYPE_CHECKING:
+    from ._executor import DaskExecutor  # noqa: E402
+    from ._local import LocalExecutor  # noqa: E402
+    from ._run import SweepReport, run_sweep, summary_table, write_outputs  # noqa: E402
+    from ._store import SweepStore, open_sweep  # noqa: E402
+    from ._tasks import SCENE_KINDS, solve_scene  # noqa: E402
