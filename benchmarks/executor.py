@@ -14,7 +14,7 @@ The ways are timed in turn, ``--repeats`` rounds, one cluster at a time: each Da
 its cluster and warms it up (every worker runs one scene: JAX import, trace, and compile, or a
 load from the benchmark's compilation cache after the first round), timed apart as its
 start-up, then runs the sweep and closes. Reported are the median throughputs (scenes/s) and
-their ratios to the serial loop's. The
+the median over rounds of each way's throughput ratio to the serial loop of the same round. The
 executor's per-scene overhead is measured three ways: the 1-worker sweep's wall time minus the
 scenes' own run times (measured inside the worker), per scene; a round trip of a trivial task
 (``abs``) through the 2-worker cluster; and one row written to the store. The load averages
@@ -174,7 +174,10 @@ def summarise(preset, runs, startup, noop_s, noop_way, write_s, identical, scene
         wall_s={way: [r["wall_s"] for r in rs] for way, rs in runs.items()},
         load={way: [[r["load_before"], r["load_after"]] for r in rs] for way, rs in runs.items()},
         scenes_per_s=throughput,
-        ratio_to_serial={way: throughput[way] / throughput["serial"] for way in throughput},
+        # per round: against the serial loop of the same round (timed minutes apart at most)
+        round_ratios={way: [s["wall_s"] / r["wall_s"] for r, s in zip(rs, runs["serial"])] for way, rs in runs.items()},
+        ratio_to_serial={way: statistics.median(s["wall_s"] / r["wall_s"] for r, s in zip(rs, runs["serial"]))
+                         for way, rs in runs.items()},
         serial_scene_s=serial_scene_s,
         rows_identical_to_serial=identical,
         per_scene_steps=[dict(n=r["n"], St=r["St"], steps=r["steps_accepted"] + r["steps_rejected"],
@@ -235,9 +238,14 @@ def plot(out: dict, path: Path) -> None:
     ax_t.set_title(f"{out['scenes']} scenes, N={out['preset']['cells']}, {os.cpu_count()} cores; ratio to serial",
                    fontsize=9)
     proj = out["projection"]
-    for cores in CORES_PER_NODE:
+    for k, cores in enumerate(CORES_PER_NODE):
         rows = [r for r in proj["table"] if r["cores_per_node"] == cores]
-        ax_p.loglog([r["nodes"] for r in rows], [r["wall_h"] for r in rows], "o-", label=f"{cores} cores/node")
+        nodes = [r["nodes"] for r in rows]
+        ax_p.loglog(nodes, [r["wall_h"] for r in rows], "o-", color=f"C{k}", label=f"{cores} cores/node")
+        ax_p.loglog(nodes, [r["compute_s"] / 3600 for r in rows], ":", color=f"C{k}", lw=1,
+                    label=f"{cores} cores/node, compute alone")
+    ax_p.axhline(proj["client_write_bound_s"] / 3600, color="k", ls="--", lw=1, label="client's row writes")
+    ax_p.axhline(proj["scheduler_bound_s"] / 3600, color="0.5", ls="-.", lw=1, label="scheduler, per task")
     ax_p.set_xlabel("nodes")
     ax_p.set_ylabel("wall time [h]")
     ax_p.set_title(f"on paper: {proj['scenes']:.0e} scenes of {proj['scene_cost_s']:.2f} s "

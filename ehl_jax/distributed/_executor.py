@@ -112,7 +112,7 @@ class DaskExecutor:
         else:
             self._cluster = distributed.LocalCluster(
                 n_workers=self.workers or default_workers(), threads_per_worker=1, processes=True,
-                dashboard_address=None, silence_logs=logging.ERROR,
+                dashboard_address=None, silence_logs=logging.CRITICAL,  # a closing worker logs errors
                 # no dashboard; the scheduler's small HTTP server on a free port (its default,
                 # 8787, warns when taken, e.g. by another cluster on the machine)
                 scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},

@@ -111,11 +111,10 @@ def run_sweep(
     sweep_settings = {"kind": "dimensionless", "n": exponents, "St": stokes_numbers, **settings}
     scenes = len(exponents) * len(stokes_numbers)
     start = time.perf_counter()
+    executor, owned = _open_executor(executor, workers, scheduler)  # checks workers, scheduler
     exists = SweepStore.check(store, sweep_settings)  # before any cluster starts
     if exists and not SweepStore(Path(store), tuple(exponents), tuple(stokes_numbers)).pending():
-        executor, owned = None, False
-    else:
-        executor, owned = _open_executor(executor, workers, scheduler)
+        executor = None  # nothing to run: no cluster
     scene_s = 0.0
     try:
         if executor is not None and hasattr(executor, "start"):
@@ -129,7 +128,7 @@ def run_sweep(
             with _progress(scenes, scenes - len(pending), progress) as bar:
                 scene_s = _drain(executor, specs, settings, priorities, pending, store, bar, on_row)
     finally:
-        if owned:
+        if owned and executor is not None:
             executor.close()
     return SweepReport(store=store.path, rows=tuple(store.rows()), scenes=scenes, computed=len(pending),
                        skipped=scenes - len(pending), wall_s=time.perf_counter() - start, scene_s=scene_s,
