@@ -1,15 +1,18 @@
 """Where the scenes run: ``DaskExecutor``, on Dask distributed: an embedded LocalCluster, one
 single-threaded worker process per core, or an existing cluster by its scheduler address.
 
-It and ``LocalExecutor`` (this process, one scene after another: the serial loop) have the same two methods: ``map(fn, items, *args)`` (the results in order) and
-``as_completed(fn, items, *args)`` (``(position, result)`` pairs as the items finish). The core's
+It and ``LocalExecutor`` (this process, one scene after another: the serial loop) have the same
+two methods: ``map(fn, items, *args)`` (the results in order) and ``as_completed(fn, items,
+*args)`` (``(position, result)`` pairs as the items finish). The core's
 ``ehl_jax.sweep(..., executor=...)`` needs only ``map``; ``run_sweep`` uses ``as_completed``.
 
 A Dask worker that dies (its process killed, its node lost) takes its running task with it; the
 scheduler gives that task to another worker (up to ``distributed.scheduler.allowed-failures``
 times, 3 by default), so a lost worker loses no scene. Each worker process runs a set-up once
 (``WorkerSetup``): the persistent compilation cache on (as the command lines; off with
-``cache=False`` or EHL_JAX_CACHE_DIR=off), one BLAS thread, and, with ``pin=True``, its own core.
+``cache=False`` or EHL_JAX_CACHE_DIR=off), one BLAS thread, and, with ``pin=True``, its own core
+(measured, benchmarks/executor.py: it helped in one run on the shared 2-core machine and hurt in
+another, so it is off by default).
 """
 
 from __future__ import annotations
