@@ -19,6 +19,7 @@ nav:
   - Reproducing the paper: reproduction.md
   - Shape design: design.md
   - Bounce and restitution: bounce.md
+  - Distributed sweeps: distributed.md
   - API reference: api.md
 
 exclude_docs: |

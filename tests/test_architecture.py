@@ -26,7 +26,7 @@ LAYERS = {
     8: ("ehl_jax._finite_differences",),
     9: ("ehl_jax",),
     10: ("ehl_jax.io",),
-    11: ("ehl_jax.studies",),
+    11: ("ehl_jax.studies", "ehl_jax.distributed"),
     12: ("ehl_jax.cli",),
     13: ("optimize",),
 }

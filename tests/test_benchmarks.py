@@ -28,6 +28,7 @@ SCRIPTS = {
     "jacobian": "jacobian.json",
     "rosenbrock": "rosenbrock.json",
     "restitution": "restitution.json",
+    "executor": "executor_quick.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
