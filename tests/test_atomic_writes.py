@@ -113,7 +113,7 @@ def test_sweep_failing_while_writing_leaves_no_folder(tmp_path, monkeypatch):
     monkeypatch.setattr(ehl_jax._sweep, "sweep", lambda *args, **kwargs: fake)
     _crash_after_writing(monkeypatch, sweep_output, "plot_sweep")  # sweep.json written, then a crash
     with pytest.raises(Crash):
-        _main(["sweep", "--n", "2", "--stokes", "100", "--grid", "32", "--out", str(out)])
+        _main(["sweep", "--batch", "--n", "2", "--stokes", "100", "--grid", "32", "--out", str(out)])
     assert not out.exists() and _no_partial(out)
 
 
