@@ -25,6 +25,7 @@ __version__ = "0.1.0"
 __all__ = [
     "AbstractProfile",
     "AbstractRosenbrock",
+    "BernsteinProfile",
     "Discretisation",
     "DimensionlessScene",
     "DryImpact",
@@ -125,6 +126,7 @@ _LAZY = {
     "Observables": ("_observables", "Observables"),
     "observe": ("_observables", "observe"),
     "AbstractProfile": ("_profiles", "AbstractProfile"),
+    "BernsteinProfile": ("_profiles", "BernsteinProfile"),
     "PowerLaw": ("_profiles", "PowerLaw"),
     "TabulatedProfile": ("_profiles", "TabulatedProfile"),
     "TwoPower": ("_profiles", "TwoPower"),
@@ -206,7 +208,7 @@ if TYPE_CHECKING:
     from ._grid import RadialGrid, clustered_grid, uniform_grid  # noqa: E402
     from ._kernel import ElasticKernel, elastic_kernel  # noqa: E402
     from ._observables import Observables, observe  # noqa: E402
-    from ._profiles import AbstractProfile, PowerLaw, TabulatedProfile, TwoPower, normalised_k  # noqa: E402
+    from ._profiles import AbstractProfile, BernsteinProfile, PowerLaw, TabulatedProfile, TwoPower, normalised_k  # noqa: E402
     from ._resolution import DryImpact, auto_resolution, resolve  # noqa: E402
     from ._jacobian import GapGuard, ehl_jacobian  # noqa: E402
     from ._bounce import BounceStop  # noqa: E402

@@ -11,8 +11,8 @@ gives
 - ``solver_height(rho, scales)``: f(rho L) / H on the solver's radius rho = r / L.
 
 ``PowerLaw`` is the seed paper's shape and the only one defined without a scene (its solver
-height r^n / 2 does not depend on the scales). ``TwoPower`` and ``TabulatedProfile`` are
-given in metres and need a physical ``Scene``.
+height r^n / 2 does not depend on the scales). ``TwoPower``, ``TabulatedProfile`` and the
+free-form ``BernsteinProfile`` are given in metres and need a physical ``Scene``.
 """
 
 from __future__ import annotations
@@ -21,13 +21,14 @@ import abc
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ._checks import N_RANGE, check_exponent, check_finite, check_positive
 from ._types import Array, Float, Scalar
 
-__all__ = ["AbstractProfile", "PowerLaw", "TwoPower", "TabulatedProfile", "normalised_k", "as_profile"]
+__all__ = ["AbstractProfile", "PowerLaw", "TwoPower", "TabulatedProfile", "BernsteinProfile", "normalised_k", "as_profile"]
 
 
 def normalised_k(n, radius):
@@ -228,6 +229,100 @@ def _check_table(r: np.ndarray, z: np.ndarray) -> None:
     bad = np.flatnonzero(np.diff(z) <= 0)
     if bad.size:
         raise ValueError(f"profile table: sample {bad[0] + 1}: z = {float(z[bad[0] + 1])!r} after {float(z[bad[0]])!r}; the profile must rise strictly (monotone)")
+
+
+def _bernstein_coefficients(weights) -> jax.Array:
+    """Control values c_0..c_m (m = P + 4) of the bumps from the P raw weights: three zeros
+    (S = O(x^3) at the apex), the cumulative sums of the increments softplus(w_i) / P (so the
+    coefficients rise and S rises), then the last value twice more (S' = S'' = 0 at x = 1)."""
+    increments = jax.nn.softplus(weights) / weights.shape[0]
+    rising = jnp.cumsum(increments)
+    zeros = jnp.zeros(3, dtype=rising.dtype)
+    return jnp.concatenate([zeros, rising, rising[-1:], rising[-1:]])
+
+
+def _bernstein(c, x):
+    """sum_j c_j C(m, j) x^j (1 - x)^(m - j) with integer powers (finite derivatives at x = 0
+    and 1); x is taken in [0, 1]."""
+    m = c.shape[0] - 1
+    x = jnp.clip(x, 0.0, 1.0)
+    y = 1.0 - x
+    return sum(c[j] * (math.comb(m, j) * x**j * y ** (m - j)) for j in range(m + 1))
+
+
+class BernsteinProfile(AbstractProfile):
+    """A free-form monotone tip: a parabola plus P Bernstein bumps (docs/model.md section 13),
+
+        f(r) = r^2 / (2R) + h S(r / r_max),   S(x) = sum_{j=0}^{m} c_j C(m, j) x^j (1 - x)^(m - j),
+
+    m = P + 4, with control values c_0 = c_1 = c_2 = 0, c_{j+3} = sum_{i <= j} softplus(w_i) / P
+    (j = 0..P-1) and c_{P+3} = c_{P+4} = c_{P+2}. The coefficients rise, so S rises (the
+    derivative of a Bernstein polynomial is one of degree m - 1 on the differences of the
+    coefficients) and f(0) = 0 for any weights. Beyond r_max, S = S(1) = c_m and f is the
+    parabola raised by h c_m, joined with continuous slope and curvature (S'(1) = S''(1) = 0).
+
+    Apex curvature: the three zero coefficients make S = O(x^3), so f''(0) = 1/R exactly: the
+    apex curvature is the parabola's whatever the weights (bound the tip by bounding R).
+    Smoothing length: ``smoothing_length`` = r_max / m, the spacing of the control points; the
+    bumps vary on that scale or a coarser one, and the curvature anywhere is at most
+    1/R + h m (m - 1) max_j |c_{j+2} - 2 c_{j+1} + c_j| / r_max^2 (``curvature_bound``).
+
+    weights: the P raw parameters (any real numbers; very negative weights give the bare
+    parabola, w = 0 a rise of h ln 2 over [0, r_max]); radius R [m]; r_max [m]; height h [m].
+    Reference power law: the parabola itself, (n, k) = (2, R), which passes through the
+    power law's point f(L) = H/2 of the scales' L (docs/model.md section 3).
+    """
+
+    weights: Float[Array, " P"]
+    radius: Scalar
+    r_max: Scalar
+    height_scale: Scalar
+
+    def __init__(self, weights, radius, r_max=None, height_scale=None):
+        self.weights = jnp.asarray(weights, dtype=jnp.float64)
+        self.radius = radius
+        self.r_max = radius / math.sqrt(5.0) if r_max is None else r_max
+        self.height_scale = 0.1 * radius if height_scale is None else height_scale
+
+    @property
+    def reference(self):
+        return 2.0, self.radius
+
+    @property
+    def degree(self) -> int:
+        return self.weights.shape[0] + 4
+
+    @property
+    def coefficients(self) -> jax.Array:
+        return _bernstein_coefficients(self.weights)
+
+    @property
+    def smoothing_length(self):
+        """r_max / m [m], the spacing of the Bernstein control points."""
+        return self.r_max / self.degree
+
+    @property
+    def curvature_bound(self):
+        """An upper bound [1/m] of f'' on r >= 0 (the apex curvature itself is 1/R)."""
+        c = self.coefficients
+        m = self.degree
+        second = jnp.max(jnp.abs(c[2:] - 2.0 * c[1:-1] + c[:-2]))
+        return 1.0 / self.radius + self.height_scale * m * (m - 1) * second / self.r_max**2
+
+    def height(self, r):
+        r = jnp.asarray(r)
+        bumps = _bernstein(self.coefficients, r / self.r_max)
+        return r**2 / (2.0 * self.radius) + self.height_scale * bumps
+
+    def check(self) -> None:
+        w = np.asarray(self.weights)
+        if w.ndim != 1 or w.size < 1:
+            raise ValueError(f"weights: shape {w.shape}; need a 1-D array of at least one weight")
+        bad = np.flatnonzero(~np.isfinite(w))
+        if bad.size:
+            raise ValueError(f"weights[{bad[0]}] = {float(w[bad[0]])!r}: not a finite number")
+        for name in ("radius", "r_max", "height_scale"):
+            check_positive(name, getattr(self, name), "m")
 
 
 def as_profile(shape) -> AbstractProfile:

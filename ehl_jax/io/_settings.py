@@ -24,7 +24,8 @@ from ._files import _jsonable
 __all__ = ["grid_to_dict", "grid_from_dict", "config_to_settings", "config_from_settings", "scene_to_settings",
            "scene_from_settings", "profile_to_dict", "profile_from_dict"]
 
-_PROFILES = {cls.__name__: cls for cls in (ehl_jax.PowerLaw, ehl_jax.TwoPower, ehl_jax.TabulatedProfile)}
+_PROFILES = {cls.__name__: cls for cls in (ehl_jax.PowerLaw, ehl_jax.TwoPower, ehl_jax.TabulatedProfile,
+                                                 ehl_jax.BernsteinProfile)}
 
 
 def _fields(module) -> dict:
@@ -89,6 +90,8 @@ def profile_from_dict(data: dict) -> ehl_jax.AbstractProfile:
         raise ValueError(f"profile type={kind!r}: allowed are {', '.join(_PROFILES)}")
     if kind == "TabulatedProfile":
         return ehl_jax.TabulatedProfile(np.asarray(values["r"]), np.asarray(values["z"]), tuple(values["reference_law"]))
+    if kind == "BernsteinProfile":
+        values["weights"] = np.asarray(values["weights"], dtype=np.float64)
     return _PROFILES[kind](**values)
 
 
