@@ -24,6 +24,7 @@ __all__ = [
     "stretch_factor",
     "force_constant",
     "contact_radius",
+    "contact_radius_at_force",
     "force",
     "pressure",
     "delta_max",
@@ -47,6 +48,12 @@ def force_constant(n):
 def contact_radius(delta, n):
     """Dry contact radius a = (2 delta / kappa(n))^(1/n)."""
     return (2 * jnp.asarray(delta) / stretch_factor(n)) ** (1 / n)
+
+
+def contact_radius_at_force(load, n):
+    """Dry contact radius at the load F: a = (2 delta / kappa)^(1/n), delta = (F / C_n)^(n/(n+1))."""
+    load = jnp.asarray(load)
+    return contact_radius((load / force_constant(n)) ** (n / (n + 1)), n)
 
 
 def force(delta, n):

@@ -16,7 +16,8 @@ from collections.abc import Callable, Sequence
 import equinox as eqx
 import jax.numpy as jnp
 
-from ._gradients import GradientResult, _as_arrays, _check_wrt, _get, objective_value, scene_model, value_and_grad
+from ._gradients import (GradientResult, _as_arrays, _check_wrt, _get, contact_threshold_of, objective_value, scene_model,
+                         value_and_grad)
 from ._smooth import Smoothing
 
 __all__ = ["fd_step", "central_difference", "GradientCheck", "check_gradient", "relative_difference"]
@@ -65,10 +66,13 @@ def check_gradient(
     contact_threshold=None,
     relative_step: float = RELATIVE_STEP,
     progress: Callable[[str], None] | None = None,
+    roughness: float | None = None,
 ) -> GradientCheck:
     """``value_and_grad`` at ``scene`` and central differences of its value in each scalar
     parameter of ``wrt``, all on the grid of the base point (``model``, built once if not
-    given). ``progress`` receives a line per shifted run. A failed base run gives empty FD."""
+    given). ``progress`` receives a line per shifted run. A failed base run gives empty FD.
+    ``roughness`` [m]: the contact threshold under its physical name (``value_and_grad``)."""
+    contact_threshold = contact_threshold_of(scene, contact_threshold, roughness)
     model = model or scene_model(scene, grid)
     names, paths = _check_wrt(scene, wrt)
     scene = _as_arrays(scene)

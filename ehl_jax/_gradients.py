@@ -39,7 +39,8 @@ from ._solve import SolverConfig, solve, traced_config
 from ._status import BOUNCE_SUCCESSES, Status
 
 __all__ = ["DimensionlessScene", "GradientResult", "OBJECTIVES", "BOUNCE_OBJECTIVES", "bounce_for", "SCENE_FIELDS", "DIMENSIONLESS_FIELDS",
-           "value_and_grad", "value_and_grad_dimensionless", "gradient_config", "objective_function", "parameter_path"]
+           "value_and_grad", "value_and_grad_dimensionless", "gradient_config", "objective_function", "parameter_path",
+           "objective_value", "contact_threshold_of"]
 
 SCENE_FIELDS = ("n", "k", "approach_speed", "mass", "e_star", "viscosity")
 DIMENSIONLESS_FIELDS = ("n", "stokes")
@@ -55,6 +56,14 @@ OBJECTIVES: dict[str, str] = {
     "h_min": "h_min_smooth",
     "t_end": "t_end",
     "u_center": "u_center",
+    # the design observables of the approach and the shape (docs/model.md sections 12 and 13)
+    "p_peak": "p_peak_smooth",
+    "p_peak_exact": "p_peak",
+    "p_peak_physical": "p_peak_smooth_physical",
+    "footprint_radius": "footprint_radius",
+    "footprint_radius_physical": "footprint_radius_physical",
+    "tip_volume": "tip_volume",
+    "tip_volume_physical": "tip_volume_physical",
     # the bounce's (docs/model.md section 19): these run on past rebound to separation
     "restitution": "bounce.restitution",
     "contact_time": "bounce.contact_time",
@@ -181,11 +190,12 @@ def _evaluate(objective, scene, model, config, smoothing, threshold, stop=None):
     else:
         sc, stokes = None, scene.stokes
     forcing = profile_forcing(model, scene.profile, stokes, sc)
+    n_ref = scene.profile.reference_exponent
     if stop is None:
         trajectory = solve(forcing, model, config)
-        return objective(observe(trajectory, forcing, model, sc, smoothing, threshold)), trajectory.status
+        return objective(observe(trajectory, forcing, model, sc, smoothing, threshold, n_ref)), trajectory.status
     bounce = bounce_trajectory(forcing, model, config, stop)
-    observables = observe(bounce.approach, forcing, model, sc, smoothing, threshold)
+    observables = observe(bounce.approach, forcing, model, sc, smoothing, threshold, n_ref)
     observables = dataclasses.replace(observables, bounce=bounce_observables(bounce, forcing, model))
     return objective(observables), bounce.status
 
@@ -261,6 +271,7 @@ def value_and_grad(
     smoothing: Smoothing = Smoothing(),
     contact_threshold: float | None = None,
     bounce: BounceStop | None = None,
+    roughness: float | None = None,
 ) -> GradientResult:
     """Objective of a scene and its gradient with respect to the parameters ``wrt``.
 
@@ -275,8 +286,11 @@ def value_and_grad(
     The scene's numbers become float64 arrays, so new values reuse the compiled program.
     bounce: a ``BounceStop`` to run on past rebound (the bounce objectives "restitution",
     "contact_time", "peak_velocity", "min_pressure" default to ``BounceStop()``, separation at
-    D(0)); its value is in the solver's units (H or T).
+    D(0)); its value is in the solver's units (H or T). roughness: the same threshold under the
+    name of what it models, a roughness height [m] of a physical scene (the contact area is
+    then the area where the end gap is below the roughness); give it or contact_threshold.
     """
+    contact_threshold = contact_threshold_of(scene, contact_threshold, roughness)
     _check_inputs(scene, wrt, config, grid, model)
     model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
     return _differentiable(objective, scene, wrt, model, config, smoothing, threshold, bounce)
@@ -289,6 +303,17 @@ def _check_inputs(scene, wrt, config, grid, model) -> None:
     config = gradient_config(config)
     if model is None:
         check_grid(grid or GridConfig(), parameters=len(names) if _forward(config) else 0)
+
+
+def contact_threshold_of(scene, contact_threshold, roughness):
+    """The contact threshold from ``contact_threshold`` or its alias ``roughness`` [m]."""
+    if roughness is None:
+        return contact_threshold
+    if contact_threshold is not None:
+        raise ValueError("roughness and contact_threshold: give one (roughness is the threshold in metres)")
+    if not isinstance(scene, Scene):
+        raise ValueError("roughness: a height in metres needs a physical Scene (use contact_threshold in H)")
+    return check_positive("roughness", roughness, "m")
 
 
 def _model_and_threshold(scene, grid, model, contact_threshold):
@@ -309,9 +334,11 @@ def _value(objective, scene, model, config, smoothing, threshold, stop=None):
 
 def objective_value(objective, scene, *, config: SolverConfig | None = None, grid: GridConfig | None = None,
                     model: Discretisation | None = None, smoothing: Smoothing = Smoothing(),
-                    contact_threshold: float | None = None, bounce: BounceStop | None = None) -> tuple[float, Status]:
+                    contact_threshold: float | None = None, bounce: BounceStop | None = None,
+                    roughness: float | None = None) -> tuple[float, Status]:
     """(value, status) of the objective of ``value_and_grad`` without its derivative (a forward
     run: what the central differences of ``check_gradient`` evaluate); NaN for a failed run."""
+    contact_threshold = contact_threshold_of(scene, contact_threshold, roughness)
     model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
     stop = bounce_for(objective, bounce)
     value, status = _value(objective_function(objective), _as_arrays(scene), model, gradient_config(config),

@@ -11,8 +11,9 @@ import jax.numpy as jnp
 import equinox as eqx
 import jax
 
+from ._dry_contact import contact_radius_at_force
 from ._dynamics import Discretisation, Forcing, StateView, gap, pressure, split_state
-from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area, soft_min
+from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area, smooth_max, soft_min
 from ._types import Cells, Scalar
 
 __all__ = [
@@ -26,6 +27,8 @@ __all__ = [
     "rim_index",
     "bubble_volume",
     "dimple_depth",
+    "approach_pressures",
+    "tip_volume",
 ]
 
 
@@ -67,6 +70,26 @@ def dimple_depth(h: Cells) -> Scalar:
     return h[0] - jnp.min(h)
 
 
+def approach_pressures(trajectory, model: Discretisation):
+    """(p, valid): the pressure at every saved time and at the end state, rows (times + 1, cells),
+    and which rows the run reached (saved times after the end hold inf states, replaced by the
+    end state and masked out)."""
+    ts = trajectory.save_times
+    states = trajectory.save_states
+    valid = jnp.isfinite(ts) & (ts <= trajectory.t_end) & jnp.all(jnp.isfinite(states), axis=1)
+    filled = jnp.where(valid[:, None], states, trajectory.end_state[None, :])
+    rows = jnp.concatenate([filled, trajectory.end_state[None, :]])[:, :-3]
+    p = rows @ model.kernel.inverse.T
+    return p, jnp.concatenate([valid, jnp.ones(1, dtype=bool)])
+
+
+def tip_volume(model: Discretisation, forcing: Forcing) -> Scalar:
+    """V_tip = 2 pi int_0^R_out (f(R_out) - f(r)) r dr on the cells (units H L^2): the volume of
+    the tip below the plane z = f(R_out) of the film domain's edge (pi R h^2 for a paraboloid
+    of radius R cut at height h)."""
+    return 2.0 * jnp.pi * jnp.sum(model.grid.weights * (forcing.profile_out - forcing.profile))
+
+
 DEFAULT_CONTACT_THRESHOLD = 1e-3  # in H: a gap below a thousandth of the dry indentation
 
 
@@ -77,7 +100,15 @@ class Observables(eqx.Module):
     ``_physical`` (SI: m^3, m^2; NaN without a physical scene). Exact ones have the argmin and
     the rim cut-off (their gradient jumps as the rim changes cells); ``_smooth`` ones replace
     them by the soft minimum and a logistic rim weight, for design gradients. ``contact_area``
-    is the smooth area where the end gap is below the threshold (default 1e-3 H).
+    is the smooth area where the end gap is below the threshold (default 1e-3 H; a roughness
+    height in metres for physical scenes, ``value_and_grad(..., roughness=...)``).
+
+    Over the approach (the saved times and the end state): ``p_peak`` the exact peak pressure,
+    ``p_peak_smooth`` its smooth maximum (log-sum-exp over times and cells at the temperature
+    ``Smoothing.peak_fraction`` times the peak), ``force_peak`` the peak film force (F = 4 int
+    p r dr). ``footprint_radius`` is the dry contact radius of the reference power law at the
+    smooth peak force (docs/model.md section 6; NaN without the reference exponent).
+    ``tip_volume`` is the volume of the undeformed tip below the plane z = f(R_out).
     """
 
     t_end: Scalar
@@ -95,14 +126,24 @@ class Observables(eqx.Module):
     bubble_volume_physical: Scalar
     bubble_volume_smooth_physical: Scalar
     contact_area_physical: Scalar
+    p_peak: Scalar
+    p_peak_smooth: Scalar
+    p_peak_physical: Scalar
+    p_peak_smooth_physical: Scalar
+    force_peak: Scalar
+    footprint_radius: Scalar
+    footprint_radius_physical: Scalar
+    tip_volume: Scalar
+    tip_volume_physical: Scalar
     # the bounce's observables (a BounceObservables) when the run went on past rebound
     bounce: eqx.Module | None = None
 
 
 def observe(trajectory, forcing: Forcing, model: Discretisation, scales=None, smoothing: Smoothing = Smoothing(),
-            contact_threshold=DEFAULT_CONTACT_THRESHOLD) -> Observables:
-    """Observables of a trajectory's end state (differentiable; ``scales`` for the physical ones,
-    ``contact_threshold`` in units of H)."""
+            contact_threshold=DEFAULT_CONTACT_THRESHOLD, reference_exponent=None) -> Observables:
+    """Observables of a trajectory's end state and its approach (differentiable; ``scales`` for
+    the physical ones, ``contact_threshold`` in units of H, ``reference_exponent`` n_ref of the
+    profile for the dry footprint)."""
     state = split_state(trajectory.end_state)
     h = gap(state, forcing)
     p = pressure(state, model)
@@ -112,6 +153,18 @@ def observe(trajectory, forcing: Forcing, model: Discretisation, scales=None, sm
     area = smooth_contact_area(model.grid, h, contact_threshold)
     volume_unit = jnp.nan if scales is None else scales.volume
     area_unit = jnp.nan if scales is None else scales.radius**2
+    length_unit = jnp.nan if scales is None else scales.radius
+    pressure_unit = jnp.nan if scales is None else scales.pressure
+    history, reached = approach_pressures(trajectory, model)
+    peak = jnp.max(jnp.where(reached[:, None], history, -jnp.inf))
+    peak_smooth = smooth_max(history, reached[:, None], smoothing.peak_fraction)
+    forces = 4.0 * history @ model.grid.weights
+    force_smooth = smooth_max(forces, reached, smoothing.peak_fraction)
+    if reference_exponent is None:
+        footprint = jnp.nan
+    else:
+        footprint = contact_radius_at_force(force_smooth, jnp.asarray(reference_exponent, dtype=jnp.float64))
+    tip = tip_volume(model, forcing)
     return Observables(
         t_end=trajectory.t_end,
         bubble_volume=volume,
@@ -128,6 +181,15 @@ def observe(trajectory, forcing: Forcing, model: Discretisation, scales=None, sm
         bubble_volume_physical=volume * volume_unit,
         bubble_volume_smooth_physical=smooth_volume * volume_unit,
         contact_area_physical=area * area_unit,
+        p_peak=peak,
+        p_peak_smooth=peak_smooth,
+        p_peak_physical=peak * pressure_unit,
+        p_peak_smooth_physical=peak_smooth * pressure_unit,
+        force_peak=jnp.max(jnp.where(reached, forces, -jnp.inf)),
+        footprint_radius=footprint,
+        footprint_radius_physical=footprint * length_unit,
+        tip_volume=tip,
+        tip_volume_physical=tip * volume_unit,
     )
 
 

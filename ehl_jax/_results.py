@@ -183,7 +183,7 @@ def _series(trajectory: Trajectory, forcing: Forcing, model: Discretisation) -> 
 def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation, n: float, initial_position: float, scales: Scales | None = None) -> SimulationResult:
     """Assemble the user-facing result (numpy) from a raw trajectory."""
     status = Status(int(trajectory.status))
-    obs = jax.tree_util.tree_map(float, observe(trajectory, forcing, model, scales))
+    obs = jax.tree_util.tree_map(float, observe(trajectory, forcing, model, scales, reference_exponent=n))
     state = split_state(trajectory.end_state)
     series = _series(trajectory, forcing, model)
     totals = [float(total_energy(state, model))]

@@ -27,15 +27,17 @@ import jax.numpy as jnp
 from ._types import Cells, Scalar
 from ._grid import RadialGrid
 
-__all__ = ["Smoothing", "soft_min", "smooth_bubble_volume", "smooth_contact_area"]
+__all__ = ["Smoothing", "soft_min", "smooth_max", "smooth_bubble_volume", "smooth_contact_area"]
 
 
 class Smoothing(eqx.Module):
-    """Widths of the smooth objectives: gap_fraction (eps_h / h_min) and rim_cells (eps_r in
-    cells at the rim)."""
+    """Widths of the smooth objectives: gap_fraction (eps_h / h_min), rim_cells (eps_r in
+    cells at the rim) and peak_fraction (the temperature of the smooth maxima over the
+    approach, tau / max)."""
 
     gap_fraction: float = 2e-3
     rim_cells: float = 1.0
+    peak_fraction: float = 1e-3
 
 
 def soft_min(grid: RadialGrid, h: Cells, smoothing: Smoothing = Smoothing()):
@@ -46,6 +48,17 @@ def soft_min(grid: RadialGrid, h: Cells, smoothing: Smoothing = Smoothing()):
     logits = -h / width
     h_soft = -width * jax.nn.logsumexp(logits)
     return h_soft, jnp.sum(jax.nn.softmax(logits) * grid.centres)
+
+
+def smooth_max(values, mask, fraction) -> Scalar:
+    """tau log sum exp(values / tau) over the entries where ``mask`` holds, tau = fraction *
+    max(values[mask]) (differentiated too): between the exact maximum M and M + tau log(count),
+    and nearer M when few entries lie within a few tau of it (values > 0)."""
+    values = jnp.asarray(values)
+    peak = jnp.max(jnp.where(mask, values, -jnp.inf))
+    tau = fraction * peak
+    logits = jnp.where(mask, values / tau, -jnp.inf)
+    return tau * jax.nn.logsumexp(logits)
 
 
 def _rim_width(grid: RadialGrid, r_rim: Scalar, smoothing: Smoothing) -> Scalar:
