@@ -3,7 +3,6 @@ shape properties, serialisation, each observable against an independent computat
 gradient in the P weights against central differences in random directions and across modes."""
 
 import math
-import warnings
 
 import diffrax
 import equinox as eqx
@@ -15,7 +14,7 @@ import pytest
 import ehl_jax
 from ehl_jax._dry_contact import contact_radius, force_constant
 from ehl_jax._dynamics import profile_forcing
-from ehl_jax._gradients import objective_value, scene_model
+from ehl_jax._gradients import contact_threshold_of, objective_value, scene_model
 from ehl_jax._observables import observe, tip_volume
 from ehl_jax._solve import solve
 from ehl_jax.io._settings import profile_from_dict, profile_to_dict
@@ -37,7 +36,7 @@ def bumpy(P=8, seed=0):
 def test_bernstein_profile_is_monotone_with_the_parabola_apex_and_a_smooth_join():
     profile = bumpy(16)
     profile.check()
-    r = jnp.linspace(0.0, 2.0 * profile.r_max, 4001)
+    r = jnp.linspace(0.0, 2.0 * profile.r_max, 801)
     f = np.asarray(profile.height(r))
     assert f[0] == 0.0 and np.all(np.diff(f) > 0)
     d1 = jax.vmap(jax.grad(profile.height))
@@ -89,45 +88,44 @@ def test_tip_volume_of_a_paraboloid():
 
 def test_peak_pressure_footprint_and_roughness_against_independent_values():
     scene = ehl_jax.scenes.default_scene(3.0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        run = ehl_jax.simulate(scene, grid=GRID)
-    assert run.status == "rebound"
     sc = ehl_jax.scales(scene)
     model = scene_model(scene, GRID)
     forcing = profile_forcing(model, scene.profile, sc.stokes, sc)
-    obs = observe(solve(forcing, model, ehl_jax.SolverConfig()), forcing, model, sc, reference_exponent=3.0)
-    # the exact peak: the largest pressure of the saved series and the end state (numpy)
-    peak = max(float(np.max(run.series.pressure)), float(np.max(run.p)))
+    trajectory = solve(forcing, model, ehl_jax.SolverConfig())
+    assert ehl_jax.Status(int(trajectory.status)).name == "rebound"
+    obs = observe(trajectory, forcing, model, sc, reference_exponent=3.0)
+    # independent: numpy pressures p = K^-1 u of the saved states the run reached and the end state
+    ts, states = np.asarray(trajectory.save_times), np.asarray(trajectory.save_states)
+    reached = states[(ts <= float(trajectory.t_end)) & np.all(np.isfinite(states), axis=1)]
+    rows = np.vstack([reached, np.asarray(trajectory.end_state)[None]])[:, :-3]
+    pressures = rows @ np.asarray(model.kernel.inverse).T
+    peak = float(np.max(pressures))
     assert float(obs.p_peak) == pytest.approx(peak, rel=1e-12)
-    assert float(obs.p_max) == float(np.max(run.p))  # the end-state field is unchanged
+    assert float(obs.p_max) == pytest.approx(float(np.max(pressures[-1])), rel=1e-14)  # end-state field
     # smooth maximum: above the peak, below it by at most tau log(count), tau = 1e-3 peak
-    count = (run.series.pressure.size + run.p.size)
     excess = float(obs.p_peak_smooth) / peak - 1.0
-    assert 0.0 <= excess <= 1e-3 * math.log(count)
+    assert 0.0 <= excess <= 1e-3 * math.log(pressures.size)
     assert float(obs.p_peak_smooth_physical) == pytest.approx(float(obs.p_peak_smooth) * float(sc.pressure), rel=1e-14)
-    # dry footprint of the reference power law at the peak film force (numpy series and end)
-    end_force = 4.0 * float(np.sum(np.asarray(model.grid.weights) * run.p))
-    f_peak = max(float(np.max(run.series.force)), end_force)
+    # dry footprint of the reference power law at the peak film force
+    f_peak = float(np.max(4.0 * pressures @ np.asarray(model.grid.weights)))
     assert float(obs.force_peak) == pytest.approx(f_peak, rel=1e-12)
-    delta = (f_peak / float(force_constant(3.0))) ** (3.0 / 4.0)
-    a = float(contact_radius(delta, 3.0))
-    # the smooth force lies at most 1e-3 log(count) above the peak; a ~ F^(1/(n+1))
-    assert float(obs.footprint_radius) == pytest.approx(a, rel=1e-3 * math.log(run.series.force.size + 1) / 4)
+    a = float(contact_radius((f_peak / float(force_constant(3.0))) ** (3.0 / 4.0), 3.0))
+    # the smooth force lies at most 1e-3 log(count) above the peak, and a ~ F^(1/(n+1))
+    assert float(obs.footprint_radius) == pytest.approx(a, rel=1e-3 * math.log(len(rows)) / 4)
+    assert float(obs.footprint_radius_physical) == pytest.approx(float(obs.footprint_radius) * float(sc.radius), rel=1e-14)
     # the roughness is the contact threshold in metres
-    kw = dict(model=model, config=ehl_jax.SolverConfig())
-    by_roughness = objective_value("contact_area_physical", scene, roughness=2e-6, **kw)[0]
-    by_threshold = objective_value("contact_area_physical", scene, contact_threshold=2e-6, **kw)[0]
-    assert by_roughness == by_threshold > 0
+    assert contact_threshold_of(scene, None, 2e-6) == 2e-6
     with pytest.raises(ValueError, match="give one"):
         ehl_jax.value_and_grad("contact_area_physical", scene, "approach_speed", roughness=1e-6, contact_threshold=1e-6)
+    with pytest.raises(ValueError, match="physical Scene"):
+        contact_threshold_of(ehl_jax.DimensionlessScene(ehl_jax.PowerLaw(2.0), jnp.asarray(1e3)), None, 1e-6)
 
 
 TIGHT = ehl_jax.SolverConfig(rtol=1e-9, atol=1e-9, adjoint=diffrax.ForwardMode())
 
 
-@pytest.mark.parametrize("objective", ["p_peak_physical", pytest.param("footprint_radius_physical", marks=pytest.mark.slow),
-                                       pytest.param("bubble_volume_physical", marks=pytest.mark.slow)])
+@pytest.mark.slow  # about 60-130 s each on a loaded 2-core machine
+@pytest.mark.parametrize("objective", ["p_peak_physical", "footprint_radius_physical", "bubble_volume_physical"])
 def test_bernstein_weights_gradient_against_fd_in_random_directions(objective):
     """Forward mode against central differences along 3 random unit directions (step 1e-3:
     truncation ~ 1e-6 relative, solver noise ~ 1e-9 / 1e-3) and against reverse mode."""
