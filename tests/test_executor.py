@@ -247,3 +247,17 @@ def test_the_package_imports_without_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "tqdm", None)  # as if not installed
     with pytest.raises(ImportError, match=r"needs 'tqdm'.*pip install 'ehl-jax\[sweep\]'"):
         require("tqdm")
+
+
+def test_bounce_sweep_stores_the_restitution_map(tmp_path):
+    store = tmp_path / "bounce.zarr"
+    report = run_sweep([2.0], [100.0, 1000.0], store, grid=GRID, executor=LocalExecutor(), progress=False, bounce=True)
+    assert report.ok and report.computed == 2
+    ds = open_sweep(store)
+    direct = ehl_jax.simulate_dimensionless(2.0, 1000.0, grid=GRID, until="separation").bounce
+    assert ds.bounce_restitution.values[0, 1] == direct.restitution  # bit for bit, as a direct run
+    assert list(ds.bounce_status.values[0]) == ["separated", "separated"]
+    assert 0.8 < ds.bounce_restitution.values[0, 0] < ds.bounce_restitution.values[0, 1] < 1
+    # an approach-only store has no bounce numbers, and the two sweeps are not the same sweep
+    with pytest.raises(ValueError):
+        run_sweep([2.0], [100.0, 1000.0], store, grid=GRID, executor=LocalExecutor(), progress=False)

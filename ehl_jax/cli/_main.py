@@ -718,6 +718,9 @@ def _add_sweep(sub) -> None:
     run.add_argument("--timeout", type=float, default=30.0, metavar="S",
                      help="seconds to wait for the scheduler (default 30)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    run.add_argument("--bounce", action="store_true",
+                     help="run each scene on through the rebound: the restitution map (rows gain bounce_restitution, "
+                          "bounce_status, ...; not with --batch)")
     run.add_argument("--batch", action="store_true",
                      help="vmapped batches in this process instead of Dask (no store, no restart)")
     run.add_argument("--batch-size", type=int, metavar="B", help="scenes per vmapped solve (default all; implies --batch)")
@@ -771,6 +774,8 @@ def _check_execution(args) -> None:
         raise ValueError(f"--batch (or --batch-size) and {flag}: the batch runs in this process; give one")
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
         raise ValueError(f"--timeout {args.timeout:g}: must be a positive number of seconds")
+    if args.batch and getattr(args, "bounce", False):
+        raise ValueError("--bounce and --batch (or --batch-size): the bounce sweep runs one task per scene; drop --batch")
 
 
 def _sweep_table(result) -> str:
@@ -835,7 +840,7 @@ def _cmd_sweep_dask(args, exponents, stokes, grid, config) -> int:
     )
     try:
         report = run_sweep(exponents, stokes, store, grid=grid, config=config, executor=executor,
-                           progress=not args.no_progress)
+                           progress=not args.no_progress, bounce=args.bounce)
     except KeyboardInterrupt:
         print(f"interrupted: the finished rows are kept in {store}; run the same command again to finish",
               file=sys.stderr)

@@ -91,6 +91,7 @@ def run_sweep(
     scheduler: str | None = None,
     progress: bool = True,
     on_row=None,
+    bounce: bool = False,
 ) -> SweepReport:
     """Run every (n, St) pair of ``exponents`` x ``stokes_numbers`` (dimensionless), one task per
     scene, and write each scene's row to the zarr store ``store`` as it finishes.
@@ -101,14 +102,16 @@ def run_sweep(
     store untouched): its finished scenes are skipped. progress: a progress bar with ETA on
     stderr. on_row: called with each row after it is written. Rows equal, bit for bit, those of
     the serial loop (``LocalExecutor``), whatever the executor and its number of workers.
-    Raises ValueError on bad input, naming it, before any scene runs.
+    Raises ValueError on bad input, naming it, before any scene runs. bounce: run each scene on
+    through the rebound (the restitution map; rows gain ``bounce_restitution`` etc.).
     """
     exponents = _unique("exponents", check_exponents(exponents))
     stokes_numbers = _unique("stokes_numbers", check_stokes_numbers(stokes_numbers))
     check_config(config)
     discretise(grid, exponents[0], stokes_numbers[0])  # a bad grid fails here
     settings = settings_of(grid, config)
-    sweep_settings = {"kind": "dimensionless", "n": exponents, "St": stokes_numbers, **settings}
+    kind = "bounce" if bounce else "dimensionless"
+    sweep_settings = {"kind": kind, "n": exponents, "St": stokes_numbers, **settings}
     scenes = len(exponents) * len(stokes_numbers)
     start = time.perf_counter()
     executor, owned = _open_executor(executor, workers, scheduler)  # checks workers, scheduler
@@ -122,7 +125,7 @@ def run_sweep(
         store = SweepStore.open(store, exponents, stokes_numbers, sweep_settings, _versions())
         pending = store.pending()
         if pending:
-            specs = [dimensionless_scene(exponents[i], stokes_numbers[j]) for i, j in pending]
+            specs = [dimensionless_scene(exponents[i], stokes_numbers[j], kind) for i, j in pending]
             # the costly scenes first (the step count grows with St, then n): a shorter tail
             priorities = [sorted(stokes_numbers).index(spec["St"]) for spec in specs]
             with _progress(scenes, scenes - len(pending), progress) as bar:
@@ -161,6 +164,7 @@ def summary_table(report: SweepReport) -> str:
         f"  {r['n']:>6g} {r['St']:>8g} {r['status']:<12} {_fmt(r['t_end']):>9} {_fmt(r['bubble_volume']):>11} "
         f"{_fmt(r['dimple_depth']):>11} {_fmt(r['h_min'], 4):>10} {r['steps_accepted']:>5}/{r['steps_rejected']:<3} "
         f"{r['wall_s']:>7.2f}"
+        + (f" {r['bounce_status']:<10} e = {_fmt(r['bounce_restitution'])}" if r.get("bounce_status") else "")
         for r in report.rows
     ]
     counts = Counter(r["status"] for r in report.rows)

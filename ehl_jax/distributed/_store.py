@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._results import SCALAR_FIELDS, SimulationResult
+from .._results import BOUNCE_FIELDS, SCALAR_FIELDS, BounceResult, SimulationResult
 from .._status import Status
 from ._deps import require
 
@@ -46,6 +46,12 @@ def _variables() -> dict[str, tuple[np.dtype, object]]:
             out[name] = (np.dtype(np.int64), -1)
         else:
             out[name] = (np.dtype(np.float64), math.nan)
+    # the bounce's (NaN, -1 or "" for an approach-only sweep)
+    bounce_kinds = BounceResult.__annotations__
+    for name in BOUNCE_FIELDS:
+        kind = bounce_kinds[name]
+        out[f"bounce_{name}"] = ((np.dtype(f"<U{MESSAGE_CHARS}"), "") if kind == "str"
+                                 else (np.dtype(np.int64), -1) if kind == "int" else (np.dtype(np.float64), math.nan))
     out["ok"] = (np.dtype(np.int8), PENDING)
     out["wall_s"] = (np.dtype(np.float64), math.nan)
     return out
@@ -134,7 +140,7 @@ class SweepStore:
             if name == "status":
                 continue
             value = row.get(name, VARIABLES[name][1])
-            if name == "message":
+            if name in ("message", "bounce_message"):
                 value = str(value)[:MESSAGE_CHARS]
             array[i, j] = value
         self._arrays["status"][i, j] = int(Status[row["status"]])

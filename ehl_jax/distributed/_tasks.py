@@ -20,9 +20,10 @@ import time
 __all__ = ["SCENE_KINDS", "dimensionless_scene", "row_of", "settings_of", "configs_of", "solve_scene", "register_pickling"]
 
 
-def dimensionless_scene(n: float, stokes: float) -> dict:
-    """The spec of the dimensionless power-law scene (n, St)."""
-    return {"kind": "dimensionless", "n": float(n), "St": float(stokes)}
+def dimensionless_scene(n: float, stokes: float, kind: str = "dimensionless") -> dict:
+    """The spec of the dimensionless power-law scene (n, St): its approach, or with
+    kind='bounce' the whole bounce (the restitution map)."""
+    return {"kind": kind, "n": float(n), "St": float(stokes)}
 
 
 def _run_dimensionless(spec: dict, grid, config):
@@ -31,8 +32,14 @@ def _run_dimensionless(spec: dict, grid, config):
     return simulate_dimensionless(spec["n"], spec["St"], config=config, grid=grid)
 
 
+def _run_bounce(spec: dict, grid, config):
+    from .._simulate import simulate_dimensionless
+
+    return simulate_dimensionless(spec["n"], spec["St"], config=config, grid=grid, until="separation")
+
+
 # scene kind -> function(spec, grid, config) -> SimulationResult
-SCENE_KINDS = {"dimensionless": _run_dimensionless}
+SCENE_KINDS = {"dimensionless": _run_dimensionless, "bounce": _run_bounce}
 
 
 def settings_of(grid, config) -> dict:
@@ -56,11 +63,15 @@ def configs_of(settings: dict) -> tuple:
 
 
 def row_of(result) -> dict:
-    """The scalars of a SimulationResult (``SCALAR_FIELDS``, St for stokes) and ``ok``."""
-    from .._results import SCALAR_FIELDS
+    """The scalars of a SimulationResult (``SCALAR_FIELDS``, St for stokes) and ``ok``; for a
+    bounce also its scalars as ``bounce_<name>`` (``BOUNCE_FIELDS``), and ``ok`` is the bounce's."""
+    from .._results import BOUNCE_FIELDS, SCALAR_FIELDS
 
     row = {("St" if name == "stokes" else name): getattr(result, name) for name in SCALAR_FIELDS}
     row["ok"] = bool(result.ok)
+    if result.bounce is not None:
+        row.update({f"bounce_{name}": getattr(result.bounce, name) for name in BOUNCE_FIELDS})
+        row["ok"] = bool(result.ok and result.bounce.ok)
     return row
 
 
