@@ -18,8 +18,13 @@ the ratio of the fastest times reaching that error.
 
     python benchmarks/speed_accuracy.py --quick     # CI-sized (about a minute)
     python benchmarks/speed_accuracy.py             # the full chart (tens of minutes)
+    python benchmarks/speed_accuracy.py --solvers rodas4 rodas5p   # the solvers beside Kvaerno5 and Radau
 
-Writes speed_accuracy.json and speed_accuracy.png under --out.
+Writes speed_accuracy.json and speed_accuracy.png under --out. With --solvers: the named solvers,
+Kvaerno5 and Radau rerun in this one process on the clustered grids (same references and paper's
+scheme rows as the speed_accuracy.json in --out, which must exist), one front per solver, and the
+speed-ups over Radau and the paper's scheme at 1e-4, 1 %, 3 % and 10 %; writes
+speed_accuracy_solvers.json and .png.
 """
 
 from __future__ import annotations
@@ -247,8 +252,117 @@ def _print_speedups(cases) -> None:
             print(f"n = {case['n']:g}: speed-up of our front over {method}: " + ", ".join(parts))
 
 
+SOLVER_THRESHOLDS = (1e-4,) + THRESHOLDS
+SOLVER_STYLES = {"kvaerno5": ("C0", "o"), "rodas4": ("C2", "s"), "rodas5p": ("C4", "^"), "radau": ("C1", "D"),
+                 "paper_scheme": ("C3", "v")}
+
+
+def _family(row) -> str:
+    return row["solver"] if row["method"] == "ehl_jax" else row["method"]
+
+
+def solver_speedups(rows: list[dict]) -> dict:
+    """Per solver family: the fastest time on its front within each threshold, and its speed-up
+    over Radau's and the paper's scheme's fronts."""
+    families = sorted({_family(r) for r in rows})
+    fronts = {f: pareto([r for r in rows if _family(r) == f]) for f in families}
+    out = {}
+    for f in families:
+        entry = {}
+        for threshold in SOLVER_THRESHOLDS:
+            mine = fastest_within(fronts[f], threshold)
+            entry[f"{threshold:g}"] = {"fastest_s": mine, **{
+                f"speedup_over_{other}": (fastest_within(fronts[other], threshold) / mine
+                                          if mine and other in fronts and fastest_within(fronts[other], threshold) else None)
+                for other in ("radau", "paper_scheme")}}
+        out[f] = entry
+    return out
+
+
+def plot_solvers(cases: list[dict], path: Path) -> None:
+    fig, axes = plt.subplots(1, len(cases), figsize=(6.2 * len(cases), 4.8), squeeze=False)
+    for ax, case in zip(axes[0], cases):
+        rows = case["rows"]
+        for family, (color, marker) in SOLVER_STYLES.items():
+            sel = [r for r in rows if _family(r) == family and r["bubble_volume_error"] is not None]
+            if not sel:
+                continue
+            ax.loglog([r["wall_s"] for r in sel], [max(r["bubble_volume_error"], 1e-7) for r in sel], marker,
+                      color=color, mfc="none", alpha=0.6, label=family + (" (earlier run)" if family == "paper_scheme" else ""))
+            front = pareto(sel)
+            ax.loglog([r["wall_s"] for r in front], [max(r["bubble_volume_error"], 1e-7) for r in front], "-", color=color)
+        for threshold in SOLVER_THRESHOLDS:
+            ax.axhline(threshold, color="0.8", lw=0.6, ls=":")
+        ax.set(xlabel="wall time after compilation [s]", ylabel="relative error of the bubble volume",
+               title=f"n = {case['n']:g}, St = {case['stokes']:g} (lines: Pareto fronts)")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def compare_solvers(out: Path, solvers, cells_list, tols, log) -> int:
+    """The named solvers beside Kvaerno5 and Radau, all timed in this process (see the module
+    docstring); references and the paper's scheme rows from the earlier speed_accuracy.json."""
+    from _machine import pin_one_core
+
+    core = pin_one_core()
+    info = machine_info()
+    earlier = json.loads((out / "speed_accuracy.json").read_text())
+    started = time.perf_counter()
+    cases = []
+    for case in earlier["cases"]:
+        n, stokes, ref = case["n"], case["stokes"], case["reference"]
+        reference = {q: ref[q] for q in QUANTITIES}
+        rows = []
+
+        def add(row):
+            row.update(_errors(row, reference), same_status=row["status"] == ref["status"])
+            rows.append(row)
+            err = row["bubble_volume_error"]
+            log(f"n = {n:g} {_family(row):10s} N={row['cells']:4d} tol={row.get('tol', row.get('dt')):g}: "
+                f"{row['status']:9s} err={'-' if err is None else f'{err:.2e}'} {row['wall_s']:.3f} s "
+                f"(compile {row.get('compile_s', 0):.1f} s, steps {row.get('steps')})")
+
+        for cells in cells_list:
+            for solver in ("kvaerno5", *solvers):
+                for tol in tols:
+                    add(run_ours(n, stokes, cells, True, solver, tol))
+            for tol in tols:
+                add(run_radau(n, stokes, cells, tol))
+        for row in case["rows"]:
+            if row["method"] == "paper_scheme":
+                rows.append(dict(row, earlier_run=True))
+        cases.append({"n": n, "stokes": stokes, "reference": ref, "rows": rows, "speedups": solver_speedups(rows),
+                      "fronts": {f: [{k: r[k] for k in ("cells", "tol", "wall_s", "bubble_volume_error") if k in r}
+                                     for r in pareto([r for r in rows if _family(r) == f])]
+                                 for f in sorted({_family(r) for r in rows})}})
+        for family, entry in cases[-1]["speedups"].items():
+            parts = []
+            for t, v in entry.items():
+                fastest, ratio = v["fastest_s"], v["speedup_over_radau"]
+                shown = "-" if fastest is None else f"{fastest:.3f} s"
+                parts.append(f"{t}: {shown} ({'-' if ratio is None else f'{ratio:.3g}x'} Radau)")
+            log(f"n = {n:g} {family}: " + ", ".join(parts))
+    data = {"preset": "solvers", "machine": info, "pinned_core": core, "cases": cases, "solvers": ["kvaerno5", *solvers],
+            "cells": list(cells_list), "tols": list(tols), "wall_s": time.perf_counter() - started,
+            "load_average_at_end": os.getloadavg() if hasattr(os, "getloadavg") else None,
+            "notes": ["every ehl_jax and Radau row timed in this process on one pinned core (best of one run after "
+                      "compilation); paper_scheme rows copied from the earlier speed_accuracy.json (timed then)",
+                      "references: those of speed_accuracy.json (Kvaerno5, rtol = atol = 1e-7, N = 800 for n = 2, "
+                      "400 for n = 6)",
+                      "the machine is shared (2 cores, other jobs): see the load averages"]}
+    (out / "speed_accuracy_solvers.json").write_text(json.dumps(data, indent=1, default=lambda x: None))
+    plot_solvers(cases, out / "speed_accuracy_solvers.png")
+    log(f"wrote {out / 'speed_accuracy_solvers.json'} ({data['wall_s']:.0f} s)")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = benchmark_parser(__doc__.splitlines()[0], "CI-sized preset")
+    parser.add_argument("--solvers", nargs="+", metavar="NAME",
+                        help="compare these solvers (ehl_jax.SOLVER_NAMES) with Kvaerno5 and Radau in one process")
+    parser.add_argument("--solver-cells", type=int, nargs="+", default=(50, 100, 200, 400), metavar="N")
     parser.add_argument("--add-radau-cells", type=int, nargs="*", metavar="N",
                         help="add Radau runs on these grids to the JSON in --out (same references) and redo the fronts")
     args = parser.parse_args(argv)
@@ -257,6 +371,9 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     if args.add_radau_cells is not None:
         return add_radau(out, args.add_radau_cells, preset["radau_tols"])
+    if args.solvers:
+        return compare_solvers(out, args.solvers, args.solver_cells, (1e-3, 1e-4, 1e-5, 1e-6),
+                               lambda s: print(s, flush=True))
     started = time.perf_counter()
     cases = [run_case(n, stokes, preset, lambda s: print(s, flush=True)) for n, stokes in preset["cases"]]
     _print_speedups(cases)

@@ -55,6 +55,8 @@ from ehl_jax._solve import solver_message  # noqa: E402
 
 EXPLICIT = {"tsit5": dfx.Tsit5, "dopri5": dfx.Dopri5}
 IMPLICIT = ("kvaerno5", "kvaerno3", "implicit_euler")
+# the solvers the status map can run (--map-solvers): the implicit ones and the Rosenbrock methods
+MAP_SOLVERS = IMPLICIT + ("rodas4", "rodas5p")
 OK = ("rebound", "contact")
 ENERGY_FLAG = 1e-3  # a successful run whose energy balance is off by more than this is flagged
 
@@ -297,11 +299,14 @@ def failure_kind(row) -> str | None:
     return f"{status} ({cause})" if cause else status
 
 
-def run_cell(n, stokes, solver_name, grid, cap) -> dict:
+def run_cell(n, stokes, solver_name, grid, cap, tol=None) -> dict:
+    """One map cell; ``tol`` sets rtol = atol (None: the SolverConfig default, 1e-5)."""
     row = {"solver": solver_name, "n": n, "stokes": stokes, "n_cells": grid.n_cells, "max_steps": cap}
+    tols = {} if tol is None else dict(rtol=tol, atol=tol)
+    row["tol"] = tols.get("rtol", ehl_jax.SolverConfig().rtol)
     try:
         model, setup = timed(lambda: jax.block_until_ready(ehl_jax.discretise(grid, n, stokes)))
-        config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(solver_name), max_steps=cap)
+        config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(solver_name), max_steps=cap, **tols)
         # what simulate_dimensionless does, timed in two parts: the jitted solve, then the result's
         # assembly (eager; it re-traces whenever the number of saved states changes)
         forcing = ehl_jax.power_law_forcing(model, n, stokes)
@@ -365,18 +370,19 @@ def outer_radius_probe(preset, log) -> dict:
 def implicit_map(preset, log) -> dict:
     grid = ehl_jax.GridConfig() if preset["map_cells"] is None else ehl_jax.GridConfig(n_cells=preset["map_cells"])
     cap = preset["map_max_steps"]
-    log(f"## implicit status map on GridConfig(n_cells={grid.n_cells}, clustered={grid.clustered}), max_steps = {cap}")
+    tol = preset.get("map_tol")
+    log(f"## implicit status map (rtol = atol = {tol or ehl_jax.SolverConfig().rtol:g}) on GridConfig(n_cells={grid.n_cells}, clustered={grid.clustered}), max_steps = {cap}")
     rows, compiles, stiffness = [], {}, {}
     for solver_name in preset["map_solvers"]:
         # compile once per solver (n and St are arrays: the cells reuse the program)
-        first = run_cell(2.0, 1000.0, solver_name, grid, cap)
-        second = run_cell(2.0, 1000.0, solver_name, grid, cap)
+        first = run_cell(2.0, 1000.0, solver_name, grid, cap, tol)
+        second = run_cell(2.0, 1000.0, solver_name, grid, cap, tol)
         compiles[solver_name] = {"first_s": first.get("run_s"), "second_s": second.get("run_s"),
                                  "compile_s": (first["run_s"] - second["run_s"]) if "run_s" in first and "run_s" in second else None}
         log(f"  {solver_name}: compile ~{finite_or_none(compiles[solver_name]['compile_s']) or float('nan'):.1f}s")
         for n in preset["map_n"]:
             for stokes in preset["map_stokes"]:
-                row = run_cell(n, stokes, solver_name, grid, cap)
+                row = run_cell(n, stokes, solver_name, grid, cap, tol)
                 if (n, stokes) not in stiffness:
                     stiffness[(n, stokes)] = start_spectrum(n, stokes, grid)
                 row["spectrum_start"] = stiffness[(n, stokes)]
@@ -390,7 +396,7 @@ def implicit_map(preset, log) -> dict:
                         + ("" if row["ok"] else f"  [{row['failure_kind']}: {row['message']}]")
                         + (f"  FLAGS {row['flags']}" if row["flags"] else ""))
     return {"grid": {"n_cells": grid.n_cells, "clustered": grid.clustered, "r_out": grid.r_out},
-            "max_steps": cap, "compile": compiles, "rows": rows}
+            "max_steps": cap, "tol": tol or ehl_jax.SolverConfig().rtol, "compile": compiles, "rows": rows}
 
 
 # ---------------------------------------------------------------- grid under-resolution
@@ -583,19 +589,22 @@ def plot(payload, path: Path) -> None:
 
 def main(argv=None) -> int:
     parser = benchmark_parser("where the solvers fail: explicit stiffness, implicit status map, grid", "CI-sized run (about a minute)")
-    parser.add_argument("--map-solvers", nargs="+", choices=IMPLICIT, help="implicit solvers of the status map")
+    parser.add_argument("--map-solvers", nargs="+", choices=MAP_SOLVERS, help="solvers of the status map")
+    parser.add_argument("--tol", type=float, default=None, help="rtol = atol of the status map (default 1e-5)")
+    parser.add_argument("--name", default="stability", help="stem of the JSON and PNG written (default stability)")
     parser.add_argument("--skip", nargs="+", default=[], choices=("explicit", "map", "probe", "grid"),
                         help="studies to leave out")
     parser.add_argument("--replot", action="store_true", help="redraw stability.png from the stability.json in --out")
     args = parser.parse_args(argv)
     if args.replot:
-        plot(json.loads((args.out / "stability.json").read_text()), args.out / "stability.png")
-        print(f"redrew {args.out / 'stability.png'}")
+        plot(json.loads((args.out / f"{args.name}.json").read_text()), args.out / f"{args.name}.png")
+        print(f"redrew {args.out / f'{args.name}.png'}")
         return 0
 
     preset = dict(PRESETS["quick" if args.quick else "full"])
     if args.map_solvers:
         preset["map_solvers"] = tuple(args.map_solvers)
+    preset["map_tol"] = args.tol
     args.out.mkdir(parents=True, exist_ok=True)
     info = machine_info()
 
@@ -661,8 +670,8 @@ def main(argv=None) -> int:
             "timings are wall-clock on a shared 2-core machine with other jobs running: see the load averages",
         ],
     }
-    (args.out / "stability.json").write_text(json.dumps(payload, indent=2))
-    plot(payload, args.out / "stability.png")
+    (args.out / f"{args.name}.json").write_text(json.dumps(payload, indent=2))
+    plot(payload, args.out / f"{args.name}.png")
     log(f"\nimplicit failures ({len(failures)}):")
     for line in failures:
         log("  " + line)
@@ -674,7 +683,7 @@ def main(argv=None) -> int:
         log(f"  grid n={t['n']:g} St={t['stokes']:g}: coarsest passing N {t['coarsest_passing']}, "
             f"coarsest with all finer passing {t['coarsest_with_all_finer_passing']}, "
             f"the same also with the reference's status {t['coarsest_same_status_with_all_finer_passing']}")
-    log(f"\nwrote {args.out / 'stability.json'} and {args.out / 'stability.png'} ({total:.0f}s)")
+    log(f"\nwrote {args.out / f'{args.name}.json'} and {args.out / f'{args.name}.png'} ({total:.0f}s)")
     return 0
 
 

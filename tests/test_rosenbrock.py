@@ -42,6 +42,26 @@ def test_analytic_jacobian_matches_jacfwd():
     assert float(jnp.max(jnp.abs(d_analytic - d_dense)) / jnp.max(jnp.abs(d_dense))) < 1e-9
 
 
+@pytest.mark.parametrize("n, gap0", [(2.0, 0.2), (6.0, 0.02)])
+def test_analytic_jacobian_blocks_match_jacfwd(n, gap0):
+    """Each block of the Jacobian (rows u, D, V, W against columns u, D, V, W) equals jax.jacfwd
+    of the field relative to that block's own size: the whole-matrix test above is scaled by the
+    u and W rows (entries ~1e8 at St = 1000) and could not see a wrong V row (entries ~5). The
+    V and W rows are the ones that set the energy balance (measured: exact to 1e-15 each)."""
+    model = ehl_jax.discretise(ehl_jax.GridConfig(n_cells=40), n, 1000.0)
+    forcing = ehl_jax.power_law_forcing(model, n, 1000.0)
+    rng = np.random.default_rng(11)
+    y = jnp.asarray(np.concatenate([gap0 * 0.3 * rng.standard_normal(40), [gap0, 0.3, 0.05]]))
+    dense = np.asarray(jax.jacfwd(lambda y: ehl_jax.vector_field(0.0, y, (forcing, model)))(y))
+    analytic = np.asarray(ehl_jacobian(0.0, y, (forcing, model)))
+    blocks = (slice(0, 40), slice(40, 41), slice(41, 42), slice(42, 43))
+    for rows in blocks:
+        for cols in blocks:
+            scale = np.max(np.abs(dense[rows, cols]))
+            error = np.max(np.abs(analytic[rows, cols] - dense[rows, cols]))
+            assert error <= 1e-12 * max(scale, 1e-300) or (scale == 0 and error == 0), (rows, cols, scale, error)
+
+
 _Q = np.array([[1.0, 0.5, 0.2], [0.3, 1.0, 0.1], [0.2, -0.4, 1.0]])
 _A = _Q @ np.array([[-1.0, 1.0, 0.0], [0.0, -2.0, 1.0], [0.0, 0.0, -1000.0]]) @ np.linalg.inv(_Q)
 
