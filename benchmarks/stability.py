@@ -587,6 +587,48 @@ def plot(payload, path: Path) -> None:
 # ---------------------------------------------------------------- main
 
 
+def summarise_maps(paths, reference_solver: str = "kvaerno5") -> dict:
+    """Per map file (one tolerance each, ``--tol``/``--name``) and solver: the cells whose status
+    differs from the reference solver's at the same tolerance and at 1e-5, the flagged
+    successes, the largest bubble-volume difference from the reference's and the total run
+    time. A cell is worse when its status differs from the reference's at 1e-5 or it is flagged."""
+    maps = {}
+    for path in paths:
+        data = json.loads(Path(path).read_text())
+        maps[float(data["implicit_map"]["tol"])] = data
+    if 1e-5 not in maps:
+        raise ValueError("the summary needs the map at the default tolerance 1e-5")
+
+    def cells(data, solver):
+        return {(r["n"], r["stokes"]): r for r in data["implicit_map"]["rows"] if r["solver"] == solver}
+
+    default_ref = cells(maps[1e-5], reference_solver)
+    out = {"reference_solver": reference_solver, "tolerances": {}}
+    for tol, data in sorted(maps.items()):
+        same_tol_ref = cells(data, reference_solver)
+        entry = {"load_average_at_start": data["machine"]["load_average_at_start"],
+                 "compile_s": {k: v.get("compile_s") for k, v in data["implicit_map"]["compile"].items()}}
+        for solver in dict.fromkeys(r["solver"] for r in data["implicit_map"]["rows"]):
+            mine = cells(data, solver)
+            differs = [dict(n=k[0], stokes=k[1], status=r["status"], reference_status=same_tol_ref[k]["status"])
+                       for k, r in mine.items() if r["status"] != same_tol_ref[k]["status"]]
+            differs_default = [dict(n=k[0], stokes=k[1], status=r["status"], reference_status=default_ref[k]["status"],
+                                    failure_kind=r.get("failure_kind"))
+                               for k, r in mine.items() if r["status"] != default_ref[k]["status"]]
+            flagged = [dict(n=k[0], stokes=k[1], flags=r["flags"]) for k, r in mine.items() if r.get("flags")]
+            volume = [abs(r["bubble_volume"] / default_ref[k]["bubble_volume"] - 1.0) for k, r in mine.items()
+                      if r.get("bubble_volume") and default_ref[k].get("bubble_volume") and r["status"] == "rebound"]
+            entry[solver] = {"status_differs_from_same_tol_reference": differs,
+                             "status_differs_from_reference_at_1e-5": differs_default, "flagged": flagged,
+                             "worse_cells": len(differs_default) + len([f for f in flagged if not any(
+                                 d["n"] == f["n"] and d["stokes"] == f["stokes"] for d in differs_default)]),
+                             "max_bubble_volume_difference_from_reference_at_1e-5": max(volume) if volume else None,
+                             "total_run_s": sum(r.get("run_s") or 0.0 for r in mine.values()),
+                             "energy_error_max": max((r.get("energy_error") or 0.0) for r in mine.values())}
+        out["tolerances"][f"{tol:g}"] = entry
+    return out
+
+
 def main(argv=None) -> int:
     parser = benchmark_parser("where the solvers fail: explicit stiffness, implicit status map, grid", "CI-sized run (about a minute)")
     parser.add_argument("--map-solvers", nargs="+", choices=MAP_SOLVERS, help="solvers of the status map")
@@ -595,7 +637,19 @@ def main(argv=None) -> int:
     parser.add_argument("--skip", nargs="+", default=[], choices=("explicit", "map", "probe", "grid"),
                         help="studies to leave out")
     parser.add_argument("--replot", action="store_true", help="redraw stability.png from the stability.json in --out")
+    parser.add_argument("--summarise", nargs="+", type=Path, metavar="JSON",
+                        help="compare status maps written with --tol/--name against Kvaerno5; writes <--name>_summary.json")
     args = parser.parse_args(argv)
+    if args.summarise:
+        summary = summarise_maps(args.summarise)
+        (args.out / f"{args.name}_summary.json").write_text(json.dumps(summary, indent=1))
+        for tol, entry in summary["tolerances"].items():
+            for solver, e in entry.items():
+                if isinstance(e, dict) and "worse_cells" in e:
+                    print(f"tol {tol}: {solver:10s} worse cells {e['worse_cells']}, status differs (at 1e-5 ref) "
+                          f"{[(d['n'], d['stokes'], d['status']) for d in e['status_differs_from_reference_at_1e-5']]}, "
+                          f"flagged {[(f['n'], f['stokes']) for f in e['flagged']]}, run {e['total_run_s']:.1f} s")
+        return 0
     if args.replot:
         plot(json.loads((args.out / f"{args.name}.json").read_text()), args.out / f"{args.name}.png")
         print(f"redrew {args.out / f'{args.name}.png'}")
