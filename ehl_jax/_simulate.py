@@ -60,7 +60,8 @@ SOLVER_NAMES = {
     "kvaerno3": lambda: dfx.Kvaerno3(root_finder=relaxed_chord()),
     # the relaxed chord test makes first-order steps diverge: keep diffrax's default here
     "implicit_euler": dfx.ImplicitEuler,
-    # linearly implicit, one LU a step, with the analytic Jacobian and the gap guard (safe at rtol <= 1e-4)
+    # linearly implicit, one LU a step, with the analytic Jacobian and the gap guard (every cell of the status
+    # map as Kvaerno5's at rtol <= 1e-6; at 1e-5 not all: docs/benchmarks.md)
     "rodas4": lambda: Rodas4(jacobian=ehl_jacobian, step_guard=GapGuard()),
     "rodas5p": lambda: Rodas5P(jacobian=ehl_jacobian, step_guard=GapGuard()),
 }

@@ -154,3 +154,23 @@ def test_gradient_forward_reverse_and_fd(model48):
         lambda n: ehl_jax.simulate_dimensionless(n, 1000.0, model=model48, config=config).t_end, 2.0,
         ehl_jax.fd_step(2.0))
     assert abs(forward - fd) <= 1e-4 * abs(fd)
+
+
+@pytest.mark.parametrize("name", sorted(SOLVERS))
+def test_stage_solve_derivative_reuses_factors_correctly(name):
+    """The stage solves' custom derivative (d(M^-1 b) = M^-1 (db - dM M^-1 b) with the primal LU):
+    forward and reverse mode through fixed steps of a stiff nonlinear problem whose Jacobian
+    depends on the parameter agree with each other and with a central difference."""
+    def final(k, adjoint=dfx.RecursiveCheckpointAdjoint()):
+        term = dfx.ODETerm(lambda t, y, args: jnp.stack([-args * y[0] ** 2 + y[1], -50.0 * (y[1] - jnp.cos(y[0]))]))
+        sol = dfx.diffeqsolve(term, SOLVERS[name](), 0.0, 1.0, 0.05, jnp.array([1.0, 0.5]), args=k,
+                              stepsize_controller=dfx.ConstantStepSize(), adjoint=adjoint)
+        return sol.ys[-1, 0]
+
+    k = 1.3
+    forward = float(jax.jacfwd(lambda k: final(k, dfx.ForwardMode()))(k))
+    reverse = float(jax.grad(final)(k))
+    step = 1e-5
+    central = (float(final(k + step)) - float(final(k - step))) / (2 * step)
+    assert abs(forward - reverse) <= 1e-12 * abs(forward)
+    assert abs(forward - central) <= 1e-7 * abs(forward)
