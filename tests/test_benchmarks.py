@@ -28,6 +28,9 @@ SCRIPTS = {
     "jacobian": "jacobian.json",
     "rosenbrock": "rosenbrock.json",
     "restitution": "restitution.json",
+    "bounce_energy": "bounce_energy.json",
+    "gradient_solvers": "gradient_solvers.json",
+    "default_run": "default_run.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -46,7 +49,7 @@ def _load(name):
 
 
 # quick presets over about a minute on the 2-core machine: in the slow run (pytest -m slow)
-SLOW = {"rosenbrock", "restitution"}
+SLOW = {"rosenbrock", "restitution", "bounce_energy", "gradient_solvers"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SCRIPTS)])
