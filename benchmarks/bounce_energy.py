@@ -18,7 +18,7 @@ Rodas5P (analytic Jacobian and gap guard) over rtol = atol:
     python benchmarks/bounce_energy.py --quick     # N = 48, one tolerance, few steps
     python benchmarks/bounce_energy.py             # the table (a few minutes)
 
-Writes bounce_energy.json under --out.
+Writes bounce_energy.json and bounce_energy.png under --out (--replot redraws the PNG).
 """
 
 from __future__ import annotations
@@ -135,9 +135,41 @@ def local_errors(forcing, model, name, solver, tol, steps) -> list[dict]:
     return rows
 
 
+def plot(payload: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
+    for name, marker in (("kvaerno5", "o-"), ("rodas4", "s-"), ("rodas5p", "^-"), ("rodas4_jacfwd", "x:")):
+        rows = [r for r in payload["runs"] if r["solver"] == name and r["energy_error"] is not None]
+        left.loglog([r["tol"] for r in rows], [r["energy_error"] for r in rows], marker, label=name)
+    left.axhline(1e-4, color="0.6", lw=0.8, ls="--")
+    left.set(xlabel="rtol = atol", ylabel="bounce energy error", title=f"n = {payload['n']:g}, St = {payload['stokes']:g}, "
+             f"N = {payload['cells']}")
+    left.legend(fontsize=7)
+    for name, color in (("rodas4", "C1"), ("rodas5p", "C2")):
+        rows = [r for r in payload["local_errors"] if r["solver"] == name]
+        right.plot([r["t0"] for r in rows], [r["true_w"] for r in rows], "-", color=color, label=f"{name}: true")
+        right.plot([r["t0"] for r in rows], [r["estimate_w"] for r in rows], "--", color=color, label=f"{name}: estimate")
+    right.set(xlabel="t (step start)", ylabel="scaled local error of W",
+              title=f"bounce steps at rtol = {payload['local_tol']:g}")
+    right.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     parser = benchmark_parser(__doc__.splitlines()[0], "N = 48, one tolerance, few steps")
+    parser.add_argument("--replot", action="store_true", help="redraw the PNG from the JSON in --out")
     args = parser.parse_args(argv)
+    if args.replot:
+        import json
+
+        plot(json.loads((args.out / "bounce_energy.json").read_text()), args.out / "bounce_energy.png")
+        return 0
     preset = QUICK if args.quick else FULL
     core = pin_one_core()
     info = machine_info()
@@ -164,7 +196,7 @@ def main(argv=None) -> int:
     for name in ("rodas4", "rodas5p"):
         local += local_errors(forcing, model, name, Rodas4(jacobian=ehl_jacobian) if name == "rodas4"
                               else Rodas5P(jacobian=ehl_jacobian), preset["local_tol"], preset["local_steps"])
-    write_json(args.out / "bounce_energy.json", {
+    payload = {
         "benchmark": "bounce_energy", "preset": "quick" if args.quick else "full", "n": N_EXP, "stokes": STOKES,
         "cells": preset["cells"], "runs": runs, "jacobian_blocks": {"step": worst, "relative_errors": blocks},
         "local_tol": preset["local_tol"], "local_errors": local, "machine": info, "pinned_core": core,
@@ -173,7 +205,9 @@ def main(argv=None) -> int:
                   "controller accepts a step when the RMS of the scaled estimate over all N + 3 components is <= 1, so "
                   "the one W component counts 1 / sqrt(N + 3) of a u-sized error",
                   "local errors: each accepted bounce step redone from its start state by the same solver without the "
-                  "gap guard (it only rejects), against Rodas5P at rtol = atol = 1e-11 from the same state"]})
+                  "gap guard (it only rejects), against Rodas5P at rtol = atol = 1e-11 from the same state"]}
+    write_json(args.out / "bounce_energy.json", payload)
+    plot(payload, args.out / "bounce_energy.png")
     return 0
 
 

@@ -18,7 +18,7 @@ run / forward run of the same solver and scene. Target: value + gradient in (n, 
     python benchmarks/gradient_solvers.py --quick   # N = 48, one repeat
     python benchmarks/gradient_solvers.py           # N = 200 (the default grid), 3 repeats
 
-Writes gradient_solvers.json under --out.
+Writes gradient_solvers.json and gradient_solvers.png under --out (--replot redraws the PNG).
 """
 
 from __future__ import annotations
@@ -63,10 +63,44 @@ def measure(fn, repeats: int) -> dict:
     return {"first_s": first, "run_s": min(runs), "runs_s": runs, "compile_s": max(first - min(runs), 0.0), "out": out}
 
 
+def plot(payload: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    solvers = list(dict.fromkeys(r["solver"] for r in payload["rows"]))
+    cases = ("forward", "grad3", "forward_table", "grad16")
+    fig, ax = plt.subplots(figsize=(7, 4))
+    width = 0.8 / len(solvers)
+    for k, solver in enumerate(solvers):
+        runs = {r["case"]: r["run_s"] for r in payload["rows"] if r["solver"] == solver}
+        xs = [i + k * width for i in range(len(cases))]
+        bars = ax.bar(xs, [runs.get(c, 0.0) for c in cases], width, label=solver)
+        for bar, case in zip(bars, cases):
+            ratio = next((r["ratio_to_forward"] for r in payload["rows"] if r["solver"] == solver and r["case"] == case), None)
+            if ratio is not None and case.startswith("grad"):
+                ax.annotate(f"{ratio:.1f}x", (bar.get_x() + bar.get_width() / 2, bar.get_height()), ha="center",
+                            va="bottom", fontsize=7)
+    ax.set_xticks([i + 0.4 - width / 2 for i in range(len(cases))],
+                  ["forward", "value + grad\n(n, k, V0)", "forward\n(16-knot table)", "value + grad\n(16 z)"])
+    ax.set(ylabel="run time after compilation [s]", title=f"forward-mode gradient cost, N = {payload['cells']}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     parser = benchmark_parser(__doc__.splitlines()[0], "N = 48, one repeat")
     parser.add_argument("--solvers", nargs="+", default=["kvaerno5", "rodas4"])
+    parser.add_argument("--replot", action="store_true", help="redraw the PNG from the JSON in --out")
     args = parser.parse_args(argv)
+    if args.replot:
+        import json
+
+        plot(json.loads((args.out / "gradient_solvers.json").read_text()), args.out / "gradient_solvers.png")
+        return 0
     cells, repeats = (48, 1) if args.quick else (200, 3)
     core = pin_one_core()
     info = machine_info()
@@ -106,14 +140,16 @@ def main(argv=None) -> int:
                 r["ratio_to_forward"] = r["run_s"] / base
         print(f"{name:9s} grad3/forward {measured['grad3']['run_s'] / measured['forward']['run_s']:.2f}, "
               f"grad16/forward {measured['grad16']['run_s'] / measured['forward_table']['run_s']:.2f}", flush=True)
-    write_json(args.out / "gradient_solvers.json", {
+    payload = {
         "benchmark": "gradient_solvers", "preset": "quick" if args.quick else "full", "cells": cells, "repeats": repeats,
         "scene": {**SCENE_BASE, "k": float(scene.profile.k), "stokes": float(ehl_jax.scales(scene).stokes)},
         "knots": KNOTS, "target_ratio": TARGET_RATIO, "rows": rows, "machine": info, "pinned_core": core,
         "wall_s": time.perf_counter() - started,
         "load_average_at_end": os.getloadavg() if hasattr(os, "getloadavg") else None,
         "notes": ["forward mode (ForwardMode + jax.jacfwd) for both gradients; end-to-end public calls (they include "
-                  "discretise); the machine is shared (2 cores, other jobs): see the load averages"]})
+                  "discretise); the machine is shared (2 cores, other jobs): see the load averages"]}
+    write_json(args.out / "gradient_solvers.json", payload)
+    plot(payload, args.out / "gradient_solvers.png")
     return 0
 
 
