@@ -55,6 +55,8 @@ from ehl_jax._solve import solver_message  # noqa: E402
 
 EXPLICIT = {"tsit5": dfx.Tsit5, "dopri5": dfx.Dopri5}
 IMPLICIT = ("kvaerno5", "kvaerno3", "implicit_euler")
+# the solvers the status map can run (--map-solvers): the implicit ones and the Rosenbrock methods
+MAP_SOLVERS = IMPLICIT + ("rodas4", "rodas5p")
 OK = ("rebound", "contact")
 ENERGY_FLAG = 1e-3  # a successful run whose energy balance is off by more than this is flagged
 
@@ -297,11 +299,14 @@ def failure_kind(row) -> str | None:
     return f"{status} ({cause})" if cause else status
 
 
-def run_cell(n, stokes, solver_name, grid, cap) -> dict:
+def run_cell(n, stokes, solver_name, grid, cap, tol=None) -> dict:
+    """One map cell; ``tol`` sets rtol = atol (None: the SolverConfig default, 1e-5)."""
     row = {"solver": solver_name, "n": n, "stokes": stokes, "n_cells": grid.n_cells, "max_steps": cap}
+    tols = {} if tol is None else dict(rtol=tol, atol=tol)
+    row["tol"] = tols.get("rtol", ehl_jax.SolverConfig().rtol)
     try:
         model, setup = timed(lambda: jax.block_until_ready(ehl_jax.discretise(grid, n, stokes)))
-        config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(solver_name), max_steps=cap)
+        config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(solver_name), max_steps=cap, **tols)
         # what simulate_dimensionless does, timed in two parts: the jitted solve, then the result's
         # assembly (eager; it re-traces whenever the number of saved states changes)
         forcing = ehl_jax.power_law_forcing(model, n, stokes)
@@ -365,18 +370,19 @@ def outer_radius_probe(preset, log) -> dict:
 def implicit_map(preset, log) -> dict:
     grid = ehl_jax.GridConfig() if preset["map_cells"] is None else ehl_jax.GridConfig(n_cells=preset["map_cells"])
     cap = preset["map_max_steps"]
-    log(f"## implicit status map on GridConfig(n_cells={grid.n_cells}, clustered={grid.clustered}), max_steps = {cap}")
+    tol = preset.get("map_tol")
+    log(f"## implicit status map (rtol = atol = {tol or ehl_jax.SolverConfig().rtol:g}) on GridConfig(n_cells={grid.n_cells}, clustered={grid.clustered}), max_steps = {cap}")
     rows, compiles, stiffness = [], {}, {}
     for solver_name in preset["map_solvers"]:
         # compile once per solver (n and St are arrays: the cells reuse the program)
-        first = run_cell(2.0, 1000.0, solver_name, grid, cap)
-        second = run_cell(2.0, 1000.0, solver_name, grid, cap)
+        first = run_cell(2.0, 1000.0, solver_name, grid, cap, tol)
+        second = run_cell(2.0, 1000.0, solver_name, grid, cap, tol)
         compiles[solver_name] = {"first_s": first.get("run_s"), "second_s": second.get("run_s"),
                                  "compile_s": (first["run_s"] - second["run_s"]) if "run_s" in first and "run_s" in second else None}
         log(f"  {solver_name}: compile ~{finite_or_none(compiles[solver_name]['compile_s']) or float('nan'):.1f}s")
         for n in preset["map_n"]:
             for stokes in preset["map_stokes"]:
-                row = run_cell(n, stokes, solver_name, grid, cap)
+                row = run_cell(n, stokes, solver_name, grid, cap, tol)
                 if (n, stokes) not in stiffness:
                     stiffness[(n, stokes)] = start_spectrum(n, stokes, grid)
                 row["spectrum_start"] = stiffness[(n, stokes)]
@@ -390,7 +396,7 @@ def implicit_map(preset, log) -> dict:
                         + ("" if row["ok"] else f"  [{row['failure_kind']}: {row['message']}]")
                         + (f"  FLAGS {row['flags']}" if row["flags"] else ""))
     return {"grid": {"n_cells": grid.n_cells, "clustered": grid.clustered, "r_out": grid.r_out},
-            "max_steps": cap, "compile": compiles, "rows": rows}
+            "max_steps": cap, "tol": tol or ehl_jax.SolverConfig().rtol, "compile": compiles, "rows": rows}
 
 
 # ---------------------------------------------------------------- grid under-resolution
@@ -581,21 +587,78 @@ def plot(payload, path: Path) -> None:
 # ---------------------------------------------------------------- main
 
 
+def summarise_maps(paths, reference_solver: str = "kvaerno5") -> dict:
+    """Per map file (one tolerance each, ``--tol``/``--name``) and solver: the cells whose status
+    differs from the reference solver's at the same tolerance and at 1e-5, the flagged
+    successes, the largest bubble-volume difference from the reference's and the total run
+    time. A cell is worse when its status differs from the reference's at 1e-5 or it is flagged."""
+    maps = {}
+    for path in paths:
+        data = json.loads(Path(path).read_text())
+        maps[float(data["implicit_map"]["tol"])] = data
+    if 1e-5 not in maps:
+        raise ValueError("the summary needs the map at the default tolerance 1e-5")
+
+    def cells(data, solver):
+        return {(r["n"], r["stokes"]): r for r in data["implicit_map"]["rows"] if r["solver"] == solver}
+
+    default_ref = cells(maps[1e-5], reference_solver)
+    out = {"reference_solver": reference_solver, "tolerances": {}}
+    for tol, data in sorted(maps.items()):
+        same_tol_ref = cells(data, reference_solver)
+        entry = {"load_average_at_start": data["machine"]["load_average_at_start"],
+                 "compile_s": {k: v.get("compile_s") for k, v in data["implicit_map"]["compile"].items()}}
+        for solver in dict.fromkeys(r["solver"] for r in data["implicit_map"]["rows"]):
+            mine = cells(data, solver)
+            differs = [dict(n=k[0], stokes=k[1], status=r["status"], reference_status=same_tol_ref[k]["status"])
+                       for k, r in mine.items() if r["status"] != same_tol_ref[k]["status"]]
+            differs_default = [dict(n=k[0], stokes=k[1], status=r["status"], reference_status=default_ref[k]["status"],
+                                    failure_kind=r.get("failure_kind"))
+                               for k, r in mine.items() if r["status"] != default_ref[k]["status"]]
+            flagged = [dict(n=k[0], stokes=k[1], flags=r["flags"]) for k, r in mine.items() if r.get("flags")]
+            volume = [abs(r["bubble_volume"] / default_ref[k]["bubble_volume"] - 1.0) for k, r in mine.items()
+                      if r.get("bubble_volume") and default_ref[k].get("bubble_volume") and r["status"] == "rebound"]
+            entry[solver] = {"status_differs_from_same_tol_reference": differs,
+                             "status_differs_from_reference_at_1e-5": differs_default, "flagged": flagged,
+                             "worse_cells": len(differs_default) + len([f for f in flagged if not any(
+                                 d["n"] == f["n"] and d["stokes"] == f["stokes"] for d in differs_default)]),
+                             "max_bubble_volume_difference_from_reference_at_1e-5": max(volume) if volume else None,
+                             "total_run_s": sum(r.get("run_s") or 0.0 for r in mine.values()),
+                             "energy_error_max": max((r.get("energy_error") or 0.0) for r in mine.values())}
+        out["tolerances"][f"{tol:g}"] = entry
+    return out
+
+
 def main(argv=None) -> int:
     parser = benchmark_parser("where the solvers fail: explicit stiffness, implicit status map, grid", "CI-sized run (about a minute)")
-    parser.add_argument("--map-solvers", nargs="+", choices=IMPLICIT, help="implicit solvers of the status map")
+    parser.add_argument("--map-solvers", nargs="+", choices=MAP_SOLVERS, help="solvers of the status map")
+    parser.add_argument("--tol", type=float, default=None, help="rtol = atol of the status map (default 1e-5)")
+    parser.add_argument("--name", default="stability", help="stem of the JSON and PNG written (default stability)")
     parser.add_argument("--skip", nargs="+", default=[], choices=("explicit", "map", "probe", "grid"),
                         help="studies to leave out")
     parser.add_argument("--replot", action="store_true", help="redraw stability.png from the stability.json in --out")
+    parser.add_argument("--summarise", nargs="+", type=Path, metavar="JSON",
+                        help="compare status maps written with --tol/--name against Kvaerno5; writes <--name>_summary.json")
     args = parser.parse_args(argv)
+    if args.summarise:
+        summary = summarise_maps(args.summarise)
+        (args.out / f"{args.name}_summary.json").write_text(json.dumps(summary, indent=1))
+        for tol, entry in summary["tolerances"].items():
+            for solver, e in entry.items():
+                if isinstance(e, dict) and "worse_cells" in e:
+                    print(f"tol {tol}: {solver:10s} worse cells {e['worse_cells']}, status differs (at 1e-5 ref) "
+                          f"{[(d['n'], d['stokes'], d['status']) for d in e['status_differs_from_reference_at_1e-5']]}, "
+                          f"flagged {[(f['n'], f['stokes']) for f in e['flagged']]}, run {e['total_run_s']:.1f} s")
+        return 0
     if args.replot:
-        plot(json.loads((args.out / "stability.json").read_text()), args.out / "stability.png")
-        print(f"redrew {args.out / 'stability.png'}")
+        plot(json.loads((args.out / f"{args.name}.json").read_text()), args.out / f"{args.name}.png")
+        print(f"redrew {args.out / f'{args.name}.png'}")
         return 0
 
     preset = dict(PRESETS["quick" if args.quick else "full"])
     if args.map_solvers:
         preset["map_solvers"] = tuple(args.map_solvers)
+    preset["map_tol"] = args.tol
     args.out.mkdir(parents=True, exist_ok=True)
     info = machine_info()
 
@@ -661,8 +724,8 @@ def main(argv=None) -> int:
             "timings are wall-clock on a shared 2-core machine with other jobs running: see the load averages",
         ],
     }
-    (args.out / "stability.json").write_text(json.dumps(payload, indent=2))
-    plot(payload, args.out / "stability.png")
+    (args.out / f"{args.name}.json").write_text(json.dumps(payload, indent=2))
+    plot(payload, args.out / f"{args.name}.png")
     log(f"\nimplicit failures ({len(failures)}):")
     for line in failures:
         log("  " + line)
@@ -674,7 +737,7 @@ def main(argv=None) -> int:
         log(f"  grid n={t['n']:g} St={t['stokes']:g}: coarsest passing N {t['coarsest_passing']}, "
             f"coarsest with all finer passing {t['coarsest_with_all_finer_passing']}, "
             f"the same also with the reference's status {t['coarsest_same_status_with_all_finer_passing']}")
-    log(f"\nwrote {args.out / 'stability.json'} and {args.out / 'stability.png'} ({total:.0f}s)")
+    log(f"\nwrote {args.out / f'{args.name}.json'} and {args.out / f'{args.name}.png'} ({total:.0f}s)")
     return 0
 
 

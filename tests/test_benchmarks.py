@@ -29,6 +29,9 @@ SCRIPTS = {
     "rosenbrock": "rosenbrock.json",
     "restitution": "restitution.json",
     "executor": "executor_quick.json",
+    "bounce_energy": "bounce_energy.json",
+    "gradient_solvers": "gradient_solvers.json",
+    "default_run": "default_run.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -47,7 +50,8 @@ def _load(name):
 
 
 # quick presets over about a minute on the 2-core machine: in the slow run (pytest -m slow)
-SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution"}
+SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "bounce_energy",
+        "gradient_solvers"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SCRIPTS)])
