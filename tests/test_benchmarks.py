@@ -51,7 +51,7 @@ def _load(name):
 
 # quick presets over about a minute on the 2-core machine: in the slow run (pytest -m slow)
 SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "bounce_energy",
-        "gradient_solvers"}
+        "gradient_solvers", "cost", "executor", "stability", "forward"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SCRIPTS)])

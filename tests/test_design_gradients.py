@@ -46,6 +46,7 @@ def check_against_fd(n, stokes):
         assert min(errors.values()) < 1e-4, (name, errors)
 
 
+@pytest.mark.slow  # 43 s; the gradient against FD is also checked in test_profiles, test_bounce and test_cli_gradient
 def test_fd_cubic_st1000():
     check_against_fd(3.0, 1000.0)
 

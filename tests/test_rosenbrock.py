@@ -156,7 +156,8 @@ def test_gradient_forward_reverse_and_fd(model48):
     assert abs(forward - fd) <= 1e-4 * abs(fd)
 
 
-@pytest.mark.parametrize("name", sorted(SOLVERS))
+# the stage solve is the same code for both tableaux: Rodas5P's case (17 s) runs under -m slow
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n == "rodas5p" else n for n in sorted(SOLVERS)])
 def test_stage_solve_derivative_reuses_factors_correctly(name):
     """The stage solves' custom derivative (d(M^-1 b) = M^-1 (db - dM M^-1 b) with the primal LU):
     forward and reverse mode through fixed steps of a stiff nonlinear problem whose Jacobian
