@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import math
 import sys
-import time
-import warnings
 
 from . import _main
 
@@ -89,19 +87,7 @@ def cmd_bounce(args) -> int:
         stokes = float(ehl_jax.scales(scene).stokes)
     print(f"compiling and running the bounce n={n:g}, St={stokes:.6g}, N={grid.n_cells} "
           "(first run compiles, ~15-25 s)", flush=True)
-    start = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", ehl_jax.QuasiStaticWarning)
-        warnings.simplefilter("always", ehl_jax.FilmValidityWarning)
-        if scene is None:
-            result = ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, **stops)
-        else:
-            result = ehl_jax.simulate(scene, config=config, grid=grid, **stops)
-    wall_s = time.perf_counter() - start
-    sys.stdout.flush()
-    for warning in caught:
-        print(f"warning: {warning.message}", file=sys.stderr)
-    print(f"done in {wall_s:.2f} s")
+    result, wall_s = _main._run_scene(scene, n, stokes, grid, config, **stops)
     print(_summary(result, wall_s))
     check = _outer_film(args, scene, n, stokes, grid, config, stops, result)
     extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions(),

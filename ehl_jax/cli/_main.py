@@ -535,18 +535,7 @@ def _cmd_simulate(args) -> int:
         f"compiling and running n={n:g}, St={stokes:.6g}, N={grid.n_cells} (first run compiles, ~5-10 s)",
         flush=True,
     )
-    start = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", ehl_jax.QuasiStaticWarning)
-        if scene is None:
-            result = ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid)
-        else:
-            result = ehl_jax.simulate(scene, config=config, grid=grid)
-    wall_s = time.perf_counter() - start
-    sys.stdout.flush()
-    for warning in caught:
-        print(f"warning: {warning.message}", file=sys.stderr)
-    print(f"done in {wall_s:.2f} s")
+    result, wall_s = _run_scene(scene, n, stokes, grid, config)
     print(_summary(result, wall_s, phi))
 
     extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions())
@@ -557,6 +546,27 @@ def _cmd_simulate(args) -> int:
         plot_summary(result, tmp / "summary.png")
     print(f"wrote {out / 'result.json'}, result.npz, summary.png")
     return 0 if result.ok else 1
+
+
+def _run_scene(scene, n, stokes, grid, config, **stops):
+    """(result, wall seconds) of a dimensionless (scene None) or physical run; the model-validity
+    warnings (quasi-static, film) are printed as 'warning:' lines on stderr."""
+    import ehl_jax
+
+    start = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ehl_jax.QuasiStaticWarning)
+        warnings.simplefilter("always", ehl_jax.FilmValidityWarning)
+        if scene is None:
+            result = ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, **stops)
+        else:
+            result = ehl_jax.simulate(scene, config=config, grid=grid, **stops)
+    wall_s = time.perf_counter() - start
+    sys.stdout.flush()
+    for warning in caught:
+        print(f"warning: {warning.message}", file=sys.stderr)
+    print(f"done in {wall_s:.2f} s")
+    return result, wall_s
 
 
 def _wrt(args, physical: bool) -> tuple[str, ...]:
