@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
+from . import _aot
 from ._dynamics import Discretisation, Forcing, gap, pressure, split_state, vector_field
 from ._observables import total_energy
 from ._solve import SolverConfig, Trajectory, approach, checked_status, integrate, traced_config
@@ -78,6 +79,15 @@ class BounceTrajectory(eqx.Module):
     step_times: jax.Array
     step_states: jax.Array
     stop_gap: Scalar
+
+
+def _example_bounce() -> BounceTrajectory:
+    names = [name for name in BounceTrajectory.__dataclass_fields__ if name != "approach"]
+    trajectory = Trajectory(*[0.0] * len(Trajectory.__dataclass_fields__))
+    return BounceTrajectory(approach=trajectory, **dict.fromkeys(names, 0.0))
+
+
+_aot.register_output(BounceTrajectory, _example_bounce)
 
 
 class BounceObservables(eqx.Module):
@@ -205,7 +215,7 @@ def _bounce_compiled(forcing, model, config, stop):
 def solve_bounce(forcing: Forcing, model: Discretisation, config: SolverConfig, stop: BounceStop = BounceStop()) \
         -> BounceTrajectory:
     """Approach, then bounce to ``stop`` (jit-compiled; tolerances and the stop value traced)."""
-    return _bounce_compiled(forcing, model, traced_config(config), traced_stop(stop))
+    return _aot.call("solve_bounce", _bounce_compiled, forcing, model, traced_config(config), traced_stop(stop))
 
 
 def traced_stop(stop: BounceStop) -> BounceStop:

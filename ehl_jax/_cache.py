@@ -54,6 +54,8 @@ OFF = ("off", "none", "0", "false", "no")
 _MAGIC = b"EHLJAXC1"
 _DIGEST = 16
 _SUFFIX = ".xla"
+_EXPORT_MAGIC = b"EHLJAXE1"
+EXPORT_SUFFIX = ".exp"
 
 
 class CacheWarning(UserWarning):
@@ -99,13 +101,14 @@ def cache_dir_from_env() -> Path | None:
     return Path(value).expanduser() if value else default_cache_dir()
 
 
-def cache_stats(path) -> tuple[int, int]:
-    """(number of entries, total bytes) of a cache folder; (0, 0) when it is missing or unreadable."""
+def cache_stats(path, suffix: str = _SUFFIX) -> tuple[int, int]:
+    """(number of entries, total bytes) of a cache folder; (0, 0) when it is missing or unreadable.
+    ``suffix``: ".xla" (compiled programs, default) or ".exp" (exported programs)."""
     count = size = 0
     try:
         with os.scandir(path) as entries:
             for entry in entries:
-                if entry.name.endswith(_SUFFIX):
+                if entry.name.endswith(suffix):
                     try:
                         size += entry.stat().st_size
                         count += 1
@@ -123,12 +126,85 @@ class _Warn:
     lock = threading.Lock()
 
     @classmethod
-    def once(cls, message: str) -> None:
+    def once(cls, message: str, instead: str = "compiling instead") -> None:
         with cls.lock:
             if cls.done:
                 return
             cls.done = True
-        warnings.warn(f"compilation cache: {message}; compiling instead", CacheWarning, stacklevel=2)
+        warnings.warn(f"compilation cache: {message}; {instead}", CacheWarning, stacklevel=2)
+
+
+def _checked(data: bytes, magic: bytes) -> bytes | None:
+    """The payload of a record ``magic + blake2b-128(payload) + payload``; None if it is torn."""
+    head = len(magic) + _DIGEST
+    payload = data[head:]
+    if (len(data) <= head or data[: len(magic)] != magic
+            or hashlib.blake2b(payload, digest_size=_DIGEST).digest() != data[len(magic):head]):
+        return None
+    return payload
+
+
+def _write_record(folder: Path, name: str, magic: bytes, value: bytes) -> None:
+    """Write ``magic + checksum + value`` to folder/name through a temporary file and os.replace
+    (atomic: a concurrent reader sees the old file, the new one or none). Raises OSError."""
+    record = magic + hashlib.blake2b(value, digest_size=_DIGEST).digest() + value
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=folder)
+        with os.fdopen(fd, "wb") as f:
+            f.write(record)
+        os.replace(tmp, folder / name)
+        tmp = None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+
+
+def exported_folder() -> Path | None:
+    """The folder of exported programs: the compilation cache's, when it is on and exporting is
+    (``enable_compilation_cache(exported=True)``, the command lines' default); else None."""
+    return _state["path"] if _state.get("exported") else None
+
+
+def read_exported(key: str) -> bytes | None:
+    """The serialized exported program ``<key>.exp`` of the cache folder; None when there is none
+    (or the cache is off), and None with one CacheWarning per process when it is torn."""
+    folder = exported_folder()
+    if folder is None:
+        return None
+    path = folder / f"{key}{EXPORT_SUFFIX}"
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        _Warn.once(f"cannot read {path} ({exc.strerror or exc})", "tracing instead")
+        return None
+    payload = _checked(data, _EXPORT_MAGIC)
+    if payload is None:
+        corrupt_exported(path)
+    return payload
+
+
+def corrupt_exported(path) -> None:
+    """Warn (once per process) that an exported program is unusable."""
+    _Warn.once(f"corrupt exported program {path} ignored", "tracing instead")
+
+
+def write_exported(key: str, value: bytes) -> bool:
+    """Write ``<key>.exp`` (atomically, with its checksum); False when read-only or it failed
+    (silently: the run goes on, the next one traces again)."""
+    folder = exported_folder()
+    if folder is None or not os.access(folder, os.W_OK):
+        return False
+    try:
+        _write_record(folder, f"{key}{EXPORT_SUFFIX}", _EXPORT_MAGIC, value)
+    except OSError:
+        return False
+    return True
 
 
 def _make_cache_class():
@@ -156,10 +232,8 @@ def _make_cache_class():
                 _Warn.once(f"cannot read {self._file(key)} ({exc.strerror or exc})")
                 self.misses += 1
                 return None
-            head = len(_MAGIC) + _DIGEST
-            payload = data[head:]
-            if (len(data) <= head or data[: len(_MAGIC)] != _MAGIC
-                    or hashlib.blake2b(payload, digest_size=_DIGEST).digest() != data[len(_MAGIC):head]):
+            payload = _checked(data, _MAGIC)
+            if payload is None:
                 _Warn.once(f"corrupt entry {self._file(key)} ignored")
                 self.misses += 1
                 return None
@@ -169,30 +243,18 @@ def _make_cache_class():
         def put(self, key: str, value: bytes) -> None:
             if not self.writable:
                 return
-            record = _MAGIC + hashlib.blake2b(value, digest_size=_DIGEST).digest() + value
-            tmp = None
             try:
-                fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=self._path)
-                with os.fdopen(fd, "wb") as f:
-                    f.write(record)
-                os.replace(tmp, self._file(key))
-                tmp = None
+                _write_record(self._path, self._file(key).name, _MAGIC, value)
                 self.writes += 1
             except OSError as exc:
                 self.writable = False  # full disk, lost permission: stop trying, say so once
                 warnings.warn(f"compilation cache: cannot write to {self._path} ({exc.strerror or exc}); "
                               "reading only from now on", CacheWarning, stacklevel=2)
-            finally:
-                if tmp is not None:
-                    try:
-                        os.unlink(tmp)
-                    except OSError:
-                        pass
 
     return FileCache
 
 
-_state = {"path": None, "cache": None}
+_state = {"path": None, "cache": None, "exported": False}
 
 
 def _install(path: Path, writable: bool) -> bool:
@@ -211,13 +273,16 @@ def _install(path: Path, writable: bool) -> bool:
     return True
 
 
-def enable_compilation_cache(path=None, *, min_compile_time_secs: float = 0.0) -> Path | None:
+def enable_compilation_cache(path=None, *, min_compile_time_secs: float = 0.0, exported: bool = True) -> Path | None:
     """Turn on JAX's persistent compilation cache in ``path`` (default: ``EHL_JAX_CACHE_DIR``, or
     the user's cache folder keyed by the ehl_jax, jax and jaxlib versions) and return the folder,
     or None when it is off (``EHL_JAX_CACHE_DIR=off``) or unusable (one CacheWarning; JAX then
     compiles as without a cache). Changes JAX's global configuration for this process.
 
     Every compiled program taking at least ``min_compile_time_secs`` (default 0: all) is kept.
+    With ``exported`` (default) the top-level solves (simulate, bounce, gradient) are also kept
+    as exported programs (``jax.export``, ehl_jax._aot), so that a later process skips tracing
+    and lowering them too; exporting needs the ``flatbuffers`` package (without it: traced).
     """
     import jax
 
@@ -245,6 +310,7 @@ def enable_compilation_cache(path=None, *, min_compile_time_secs: float = 0.0) -
         jax.config.update("jax_persistent_cache_enable_xla_caches", "none")
     _install(folder, writable)
     _state["path"] = folder
+    _state["exported"] = bool(exported)
     return folder
 
 

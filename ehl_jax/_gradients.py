@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _aot
 from ._bounce import BounceStop, bounce_observables, bounce_trajectory, traced_stop
 from ._checks import check_config, check_grid, check_positive
 from ._discretise import GridConfig, discretise
@@ -234,8 +235,8 @@ def _differentiable(objective, scene, wrt, model, config, smoothing, threshold, 
     scene = _as_arrays(scene)
     params = {name: _get(scene, path) for name, path in zip(names, paths)}
     stop = bounce_for(objective, bounce)
-    value, grads, status = _value_and_grad(
-        objective_function(objective), params, dict(zip(names, paths)), scene, model, gradient_config(config),
+    value, grads, status = _aot.call(
+        "value_and_grad", _value_and_grad, objective_function(objective), params, dict(zip(names, paths)), scene, model, gradient_config(config),
         smoothing, threshold, stop
     )
     return _package(value, {name: grads[name] for name in names}, status, stop is not None)  # in the order asked

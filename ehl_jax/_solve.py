@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
+from . import _aot
 from ._status import Status
 from ._types import Scalar
 from ._profiles import PowerLaw
@@ -90,6 +91,9 @@ class Trajectory(eqx.Module):
     solver_result: jax.Array
 
 
+_aot.register_output(Trajectory, lambda: Trajectory(*[0.0] * len(Trajectory.__dataclass_fields__)))
+
+
 def power_law_forcing(model: Discretisation, n, stokes) -> Forcing:
     """Forcing of the profile f = r^n / 2 (dimensionless) at Stokes number St."""
     return profile_forcing(model, PowerLaw(n), stokes)
@@ -135,7 +139,7 @@ def traced_config(config: SolverConfig) -> SolverConfig:
 def solve(forcing: Forcing, model: Discretisation, config: SolverConfig) -> Trajectory:
     """Integrate the EHL system from p = 0, D = D(0), V = -1 to rebound onset (jit-compiled;
     the solver object, max_steps and save_times are static, every other setting is traced)."""
-    return solve_compiled(forcing, model, traced_config(config))
+    return _aot.call("solve", solve_compiled, forcing, model, traced_config(config))
 
 
 def controller(config: SolverConfig) -> dfx.PIDController:
