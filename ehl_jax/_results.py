@@ -7,7 +7,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._bounce import BounceTrajectory, bounce_observables
+from . import _aot
+from ._bounce import BounceObservables, BounceTrajectory, bounce_observables
 from ._dynamics import Discretisation, Forcing, gap, pressure, split_state
 from ._observables import Observables, elastic_energy, force, kinetic_energy, observe, total_energy
 from ._scales import Scales
@@ -163,30 +164,51 @@ def _series_values(y, forcing: Forcing, model: Discretisation) -> dict:
     )
 
 
+def _example_observables() -> Observables:
+    names = [name for name in Observables.__dataclass_fields__ if name != "bounce"]
+    return Observables(**dict.fromkeys(names, 0.0))
+
+
+_aot.register_output(Observables, _example_observables)
+_aot.register_output(BounceObservables, lambda: BounceObservables(**dict.fromkeys(BounceObservables.__dataclass_fields__, 0.0)))
+
+
+def _result_values(trajectory: Trajectory, forcing: Forcing, model: Discretisation, scales: Scales | None):
+    """Everything build_result reads from the arrays, as one program (traced)."""
+    ts, states = trajectory.save_times, trajectory.save_states
+    keep = jnp.isfinite(ts) & (ts <= trajectory.t_end) & jnp.all(jnp.isfinite(states), axis=1)
+    # every save slot is evaluated (unused ones on the end state), so the program's shapes do
+    # not depend on how many times a run reached
+    filled = jnp.where(keep[:, None], states, trajectory.end_state[None, :])
+    state = split_state(trajectory.end_state)
+    return dict(
+        observables=observe(trajectory, forcing, model, scales),
+        series=jax.vmap(lambda y: _series_values(y, forcing, model))(filled),
+        keep=keep,
+        total_energy=total_energy(state, model),
+        h=gap(state, forcing),
+        p=pressure(state, model),
+        u=state.displacement,
+        position=state.position,
+        velocity=state.velocity,
+        stokes=forcing.stokes,
+    )
+
+
 @eqx.filter_jit
-def _all_series_values(states, forcing: Forcing, model: Discretisation) -> dict:
-    return jax.vmap(lambda y: _series_values(y, forcing, model))(states)
-
-
-def _series(trajectory: Trajectory, forcing: Forcing, model: Discretisation) -> TimeSeries:
-    ts = np.asarray(trajectory.save_times)
-    states = np.asarray(trajectory.save_states)
-    keep = np.isfinite(ts) & (ts <= float(trajectory.t_end)) & np.all(np.isfinite(states), axis=1)
-    # every save slot is evaluated (unused ones on the end state), so the compiled program's
-    # shapes do not depend on how many times a run reached: no retrace from run to run
-    filled = np.where(keep[:, None], states, np.asarray(trajectory.end_state)[None, :])
-    values = _all_series_values(jnp.asarray(filled), forcing, model)
-    values = {k: np.asarray(v)[keep] for k, v in values.items()}
-    return TimeSeries(times=ts[keep], **values)
+def _result_values_compiled(trajectory, forcing, model, scales):
+    return _result_values(trajectory, forcing, model, scales)
 
 
 def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation, n: float, initial_position: float, scales: Scales | None = None) -> SimulationResult:
     """Assemble the user-facing result (numpy) from a raw trajectory."""
     status = Status(int(trajectory.status))
-    obs = jax.tree_util.tree_map(float, observe(trajectory, forcing, model, scales))
-    state = split_state(trajectory.end_state)
-    series = _series(trajectory, forcing, model)
-    totals = [float(total_energy(state, model))]
+    values = jax.device_get(_aot.call("result_values", _result_values_compiled, trajectory, forcing, model, scales))
+    obs = jax.tree_util.tree_map(float, values["observables"])
+    keep = np.asarray(values["keep"])
+    series = TimeSeries(times=np.asarray(trajectory.save_times)[keep],
+                        **{k: np.asarray(v)[keep] for k, v in values["series"].items()})
+    totals = [float(values["total_energy"])]
     totals += list(series.kinetic + series.elastic + series.dissipated)
     energy_error = float(np.max(np.abs(np.asarray(totals) - 0.5)) / 0.5)
     physical = None
@@ -205,15 +227,15 @@ def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation
         status=status.name,
         message=message,
         n=float(n),
-        stokes=float(forcing.stokes),
+        stokes=float(values["stokes"]),
         t_end=obs.t_end,
         t_end_shifted=obs.t_end - initial_position,
         r=np.asarray(model.grid.centres),
-        h=np.asarray(gap(state, forcing)),
-        p=np.asarray(pressure(state, model)),
-        u=np.asarray(state.displacement),
-        position=float(state.position),
-        velocity=float(state.velocity),
+        h=np.asarray(values["h"]),
+        p=np.asarray(values["p"]),
+        u=np.asarray(values["u"]),
+        position=float(values["position"]),
+        velocity=float(values["velocity"]),
         series=series,
         **{name: getattr(obs, name) for name in _FROM_OBSERVABLES},  # NaN volumes for a failed run
         energy_error=energy_error,
@@ -252,11 +274,17 @@ def _bounce_series(trajectory: BounceTrajectory, model: Discretisation) -> Bounc
     )
 
 
+@eqx.filter_jit
+def _bounce_observables_compiled(trajectory, forcing, model):
+    return bounce_observables(trajectory, forcing, model)
+
+
 def build_bounce(trajectory: BounceTrajectory, forcing: Forcing, model: Discretisation,
                  scales: Scales | None = None) -> BounceResult:
     """Assemble the bounce's record (numpy) from a raw bounce trajectory."""
     status = Status(int(trajectory.status))
-    values = jax.tree_util.tree_map(float, bounce_observables(trajectory, forcing, model))
+    values = jax.device_get(_aot.call("bounce_observables", _bounce_observables_compiled, trajectory, forcing, model))
+    values = jax.tree_util.tree_map(float, values)
     fields = {name: getattr(values, name) for name in values.__dataclass_fields__}
     ok = status in BOUNCE_SUCCESSES
     if not ok:
