@@ -92,7 +92,9 @@ def _source_digest() -> str:
 
 def _key(name: str, tree, leaves, static) -> str | None:
     static_text = repr([repr(leaf) for leaf in jax.tree_util.tree_leaves(static)])
-    avals = [(tuple(leaf.shape), str(leaf.dtype), bool(getattr(leaf, "weak_type", False))) for leaf in leaves]
+    # not the weak types: a deserialized program's outputs are strongly typed, the traced
+    # program's are not, and the programs are exported with strong types (see _export)
+    avals = [(tuple(leaf.shape), str(leaf.dtype)) for leaf in leaves]
     devices = jax.devices()
     text = "\n".join([name, str(tree), repr(avals), static_text, _source_digest(), jax.default_backend(),
                       f"{devices[0].device_kind}x{len(devices)}", str(jax.config.jax_enable_x64)])
@@ -108,8 +110,7 @@ def _export(fn, tree, leaves, static):
             raise _NotExportable("the output has non-array leaves")
         return out
 
-    specs = [jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, weak_type=bool(getattr(leaf, "weak_type", False)))
-             for leaf in leaves]
+    specs = [jax.ShapeDtypeStruct(leaf.shape, leaf.dtype) for leaf in leaves]
     checks = [jax.export.DisabledSafetyCheck.custom_call(target) for target in _CUSTOM_CALLS]
     try:
         return jax.export.export(jax.jit(flat), disabled_checks=checks)(*specs)

@@ -279,7 +279,7 @@ def _add_cache_flag(p) -> None:
                    help="do not read or write the persistent compilation cache (as EHL_JAX_CACHE_DIR=off)")
 
 
-WARMUP_TARGETS = ("simulate", "gradient", "optimize")
+WARMUP_TARGETS = ("simulate", "gradient", "bounce", "optimize")
 
 
 def _add_warmup(sub) -> None:
@@ -287,12 +287,14 @@ def _add_warmup(sub) -> None:
         "warmup",
         help="compile the default configurations into the compilation cache ahead of time",
         description="Compile (and run once) the default configurations so that later runs in new processes "
-        "load them from the persistent compilation cache: simulate and gradient (dimensionless, forward mode) "
-        "at each --grid, and ehl-optimize's default evaluation (100 cells); print the cache folder and its "
-        "size. n and St are traced, so one compile serves every n and St at a grid size. " + CACHE_HELP + ".",
+        "load them from the persistent compilation cache: simulate, gradient (dimensionless, forward mode) and "
+        "bounce at each --grid, and ehl-optimize's default evaluation (100 cells); print the cache folder and "
+        "its size. The solves are also kept as exported programs (jax.export), so that a later run neither "
+        "traces nor compiles them. n and St are traced, so one compile serves every n and St at a grid size. "
+        + CACHE_HELP + ".",
     )
     p.add_argument("--grid", default="200", metavar="LIST",
-                   help="comma-separated cell counts for simulate and gradient (default 200)")
+                   help="comma-separated cell counts for simulate, gradient and bounce (default 200)")
     p.add_argument("--only", default=",".join(WARMUP_TARGETS), metavar="LIST",
                    help=f"which of {','.join(WARMUP_TARGETS)} (default all)")
     p.set_defaults(func=_cmd_warmup, no_cache=False)
@@ -311,7 +313,7 @@ def _cmd_warmup(args) -> int:
     import io
     import tempfile
 
-    from ehl_jax._cache import cache_stats
+    from ehl_jax._cache import EXPORT_SUFFIX, cache_stats
 
     folder = args.cache_dir
     if folder is None:
@@ -330,9 +332,12 @@ def _cmd_warmup(args) -> int:
             jobs.append((f"simulate --grid {n_cells}", ["simulate", "--grid", str(n_cells)]))
         if "gradient" in only:
             jobs.append((f"gradient --grid {n_cells}", ["gradient", "--grid", str(n_cells)]))
+        if "bounce" in only:
+            jobs.append((f"bounce --grid {n_cells}", ["bounce", "--grid", str(n_cells)]))
     if "optimize" in only:
         jobs.append(("ehl-optimize --steps 0 (grid 100)", None))
     before = cache_stats(folder) if folder is not None else (0, 0)
+    before_exported = cache_stats(folder, EXPORT_SUFFIX) if folder is not None else (0, 0)
     code = 0
     with tempfile.TemporaryDirectory(prefix="ehl-jax-warmup-") as tmp:
         for i, (label, argv) in enumerate(jobs):
@@ -355,8 +360,10 @@ def _cmd_warmup(args) -> int:
             code = max(code, rc)
     if folder is not None:
         count, size = cache_stats(folder)
-        added = count - before[0]
-        print(f"compilation cache: {folder}\n  {count} entries, {_format_bytes(size)} ({added:+d} entries)"
+        exported, exported_size = cache_stats(folder, EXPORT_SUFFIX)
+        print(f"compilation cache: {folder}\n  {count} compiled programs, {_format_bytes(size)} "
+              f"({count - before[0]:+d}); {exported} exported programs, {_format_bytes(exported_size)} "
+              f"({exported - before_exported[0]:+d}); {_format_bytes(size + exported_size)} in all"
               + ("" if os.access(folder, os.W_OK) else "; read-only: nothing written"))
     return code
 
