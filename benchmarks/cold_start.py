@@ -3,12 +3,17 @@
     python benchmarks/cold_start.py            # grid 200 (the CLI default), best of 3
     python benchmarks/cold_start.py --quick    # grid 32, one repeat (CI)
 
-Measures ``ehl-jax --help``, ``ehl-optimize --help``, ``ehl-jax simulate --n 2 --stokes 1000``
-and ``ehl-jax gradient --n 2 --stokes 1000`` with an empty compilation cache folder (cold: a
-fresh folder each repeat) and again with the folder the cold run filled (warm), plus the warm
-runs with ``--no-cache`` for reference. Writes cold_start.json (or cold_start_quick.json) and
-the matching .png to --out (default benchmarks/results). Targets (issue 16): --help at most
-0.5 s; warm simulate at most 2 s and at most a third of the cold one.
+Measures ``ehl-jax --help``, ``ehl-optimize --help``, ``ehl-jax simulate --n 2 --stokes 1000``,
+``ehl-jax gradient --n 2 --stokes 1000`` and ``ehl-jax bounce --n 2 --stokes 1000`` with an empty
+compilation cache folder (cold: a fresh folder each repeat) and again with the folder the cold
+run filled (warm: compiled and exported programs), plus the runs with ``--no-cache`` for
+reference. Then the phases of each command in a fresh process (benchmarks/_phases.py: import,
+setup, first solve, the solve again, result, plot, write) for a cold folder, a warm one, and a
+warm one without the exported programs (``traced``: tracing and lowering again, the path before
+them). There is no 16-parameter design step to time (the design families have at most 3).
+Writes cold_start.json (or cold_start_quick.json) and the matching .png to --out (default
+benchmarks/results). Targets (issue 16): --help at most 0.5 s; warm simulate at most 2 s and at
+most a third of the cold one.
 """
 
 from __future__ import annotations
@@ -66,7 +71,7 @@ def measure(repeats: int, grid: int | None, work: Path) -> list[dict]:
                        ("ehl-optimize --help", ["optimize.cli", "--help"])):
         record(name, " ".join(argv), [_run(argv, work / "unused")[0] for _ in range(max(repeats, 3))])
 
-    for command in ("simulate", "gradient"):
+    for command in ("simulate", "gradient", "bounce"):
         argv = ["ehl_jax.cli", command, *point, *grid_args]
         label = f"ehl-jax {command} --n 2 --stokes 1000" + ("" if grid is None else f" --grid {grid}")
         cold, warm, caches = [], [], []
@@ -85,6 +90,46 @@ def measure(repeats: int, grid: int | None, work: Path) -> list[dict]:
     return rows
 
 
+def phases(repeats: int, grid: int | None, work: Path) -> list[dict]:
+    """Best-of-``repeats`` phases (seconds) of each command: cold, warm, warm without exporting."""
+    out = []
+    for command in ("simulate", "gradient", "bounce"):
+        for kind in ("cold", "warm", "traced"):
+            best = None
+            for i in range(repeats):
+                cache = work / f"phases-{command}-{i if kind == 'cold' else 'warm'}"
+                argv = [sys.executable, str(HERE / "_phases.py"), command, str(cache), str(grid or 200)]
+                argv += ["--traced"] if kind == "traced" else []
+                if kind != "cold" and i == 0:  # fill the folder with what this kind reads
+                    subprocess.run(argv, capture_output=True, preexec_fn=_pin, cwd=ROOT, env=_child_env())
+                start = time.perf_counter()
+                proc = subprocess.run(argv, capture_output=True, text=True, preexec_fn=_pin, cwd=ROOT,
+                                      env=_child_env())
+                wall = time.perf_counter() - start
+                if proc.returncode != 0:
+                    print(proc.stderr[-2000:], file=sys.stderr)
+                    continue
+                data = json.loads(proc.stdout.strip().splitlines()[-1])
+                data["phases_s"] = {"python start": wall - data["total_s"], **data["phases_s"]}
+                data["process_s"] = wall
+                if best is None or wall < best["process_s"]:
+                    best = data
+            if best is not None:
+                best["cache"] = kind
+                out.append(best)
+                print(f"  phases {command:<8} {kind:<6} " + "  ".join(f"{k} {v:.2f}" for k, v in best["phases_s"].items())
+                      + f"  = {best['process_s']:.2f} s", flush=True)
+    return out
+
+
+def _child_env() -> dict:
+    env = dict(os.environ)
+    env.pop("EQX_ON_ERROR", None)
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+    return env
+
+
 def _targets(rows: list[dict]) -> dict:
     best = {row["name"]: row["best_s"] for row in rows}
     out = {}
@@ -96,13 +141,33 @@ def _targets(rows: list[dict]) -> dict:
     return out
 
 
-def plot(rows: list[dict], path: Path, title: str) -> Path:
+PHASE_COLOURS = {"python start": "0.8", "import": "tab:purple", "setup": "tab:olive", "first": "tab:red",
+                 "run": "tab:green", "result": "tab:cyan", "plot": "tab:orange", "write": "tab:brown"}
+
+
+def plot(rows: list[dict], path: Path, title: str, phase_rows: list[dict] = ()) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(14, 5), gridspec_kw=dict(width_ratios=[1, 1]))
+    labels = [f"{r['command']} {r['cache']}" for r in phase_rows]
+    for i, r in enumerate(phase_rows):
+        left = 0.0
+        for name, value in r["phases_s"].items():
+            # "first" holds the run too: draw its extra over the run (trace/lower/load + compile)
+            shown = max(value - r["phases_s"]["run"], 0.0) if name == "first" else value
+            bx.barh(i, shown, left=left, color=PHASE_COLOURS.get(name, "k"),
+                    label=(("first - run (trace/lower or load, compile)" if name == "first" else name)
+                           if i == 0 else None))
+            left += shown
+        bx.text(left, i, f" {r['process_s']:.2f} s", va="center", fontsize=8)
+    bx.set_yticks(range(len(labels)), labels)
+    bx.invert_yaxis()
+    bx.axvline(WARM_TARGET_S, color="k", ls="--", lw=1)
+    bx.set_xlabel("phases of one process [s] (the solve counted once)")
+    bx.legend(fontsize=7, loc="lower right")
     names = [row["name"] for row in rows]
     colours = ["tab:gray" if "help" in n else "tab:red" if "cold" in n else "tab:green" if "warm" in n
                else "tab:blue" for n in names]
@@ -115,6 +180,7 @@ def plot(rows: list[dict], path: Path, title: str) -> Path:
     ax.set_xlabel("whole-process wall time [s], best of the repeats, one core")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8, loc="lower right")
+    bx.set_title("where the time goes (benchmarks/_phases.py)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -144,6 +210,7 @@ def main(argv=None) -> int:
         print(f"cold start, {repeats} repeat(s), grid {grid or 200}, children pinned to one core", flush=True)
         start = time.perf_counter()
         rows = measure(repeats, grid, work)
+        phase_rows = phases(repeats, grid, work)
         wall = time.perf_counter() - start
     finally:
         shutil.rmtree(work, ignore_errors=True)
@@ -152,12 +219,15 @@ def main(argv=None) -> int:
         print(f"  target {name}: {t['measured_s']:.2f} s vs {t['target_s']:.2f} s: {'met' if t['met'] else 'NOT met'}")
     data = dict(
         description="whole-process wall times of the command lines (python -m ...), children pinned to one core",
-        repeats=repeats, grid=grid or 200, rows=rows, targets=targets, wall_s=wall,
+        repeats=repeats, grid=grid or 200, rows=rows, phases=phase_rows, targets=targets, wall_s=wall,
+        design_step_16_parameters="none: the design families (power-law, two-power) have at most 3 parameters",
+        load_average_at_end=list(os.getloadavg()),
         package_init_imports_jax=_package_init_imports_jax(), machine=machine_info(),
     )
     json_path = out / f"{stem}.json"
     json_path.write_text(json.dumps(data, indent=2) + "\n")
-    png = plot(rows, out / f"{stem}.png", f"ehl-jax cold start (grid {grid or 200}, best of {repeats})")
+    png = plot(rows, out / f"{stem}.png", f"ehl-jax cold start (grid {grid or 200}, best of {repeats}, one core)",
+               phase_rows)
     print(f"wrote {json_path}, {png.name}")
     return 0
 

@@ -59,6 +59,10 @@ def _entries(folder: Path) -> set[str]:
     return {p.name for p in folder.glob("*.xla")}
 
 
+def _exported(folder: Path) -> set[str]:
+    return {p.name for p in folder.glob("*.exp")}
+
+
 @pytest.fixture(scope="module")
 def cold(tmp_path_factory):
     """One cold run into an empty cache folder: (cache folder, output folder)."""
@@ -67,6 +71,7 @@ def cold(tmp_path_factory):
     proc = _simulate(cache, out)
     assert WARNING not in proc.stderr
     assert _entries(cache), "the cold run wrote no cache entry"
+    assert len(_exported(cache)) == 2, "the cold run did not export the solve and the result values"
     return cache, out
 
 
@@ -77,6 +82,33 @@ def test_warm_run_is_bit_identical_and_writes_nothing(cold, tmp_path):
     assert WARNING not in proc.stderr
     _assert_same(out, tmp_path / "warm")
     assert _entries(cache) == before  # every compiled program came from the cache
+    assert len(_exported(cache)) == 2  # and every exported one
+
+
+def test_exported_path_is_bit_identical_to_the_traced_path(cold, tmp_path):
+    """The cold run went through the exported programs; --no-cache traces as without a cache."""
+    proc = subprocess.run([sys.executable, *RUN, "--no-cache", "--out", str(tmp_path / "traced")],
+                          env=_env(tmp_path / "unused"), capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    _assert_same(cold[1], tmp_path / "traced")
+
+
+def test_corrupt_exported_program_traces_with_one_warning(cold, tmp_path):
+    cache = tmp_path / "cache"
+    shutil.copytree(cold[0], cache)
+    rng = np.random.default_rng(1)
+    torn = sorted(cache.glob("*.exp"))
+    torn[0].write_bytes(torn[0].read_bytes()[:-100])  # truncated: the checksum fails
+    data = bytearray(torn[1].read_bytes())
+    data[len(data) // 2] ^= 0xFF  # one flipped byte
+    torn[1].write_bytes(bytes(data))
+    (cache / "junk.exp").write_bytes(rng.bytes(100))
+    proc = _simulate(cache, tmp_path / "out")
+    assert proc.stderr.count(WARNING) == 1 and "corrupt exported program" in proc.stderr, proc.stderr
+    _assert_same(cold[1], tmp_path / "out")
+    # exported again and rewritten whole; no temporary file left behind
+    assert all(p.read_bytes() == (cold[0] / p.name).read_bytes() for p in torn)
+    assert not list(cache.glob(".tmp-*"))
 
 
 def test_corrupt_cache_recompiles_with_one_warning(cold, tmp_path):
@@ -92,8 +124,10 @@ def test_corrupt_cache_recompiles_with_one_warning(cold, tmp_path):
     proc = _simulate(cache, tmp_path / "out")
     assert proc.stderr.count(WARNING) == 1, proc.stderr
     _assert_same(cold[1], tmp_path / "out")
-    # the recompiled programs were written back, whole
-    assert all(p.read_bytes().startswith(b"EHLJAXC1") for p in cache.glob("jit*.xla"))
+    # the recompiled programs were written back, whole: the next run warns no more (entries
+    # only the cold run's tracing used stay as the test left them)
+    proc = _simulate(cache, tmp_path / "again")
+    assert WARNING not in proc.stderr, proc.stderr
 
 
 def test_unusable_cache_folder_warns_once(tmp_path):
@@ -163,6 +197,74 @@ print("ok")
 
 def test_file_cache_hits_survives_corruption_and_read_only(tmp_path):
     proc = subprocess.run([sys.executable, "-c", _FILE_CACHE_CHECKS, str(tmp_path / "c")], env=_env("off"),
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stdout + proc.stderr
+
+
+_EXPORT_CHECKS = """
+import sys, warnings
+from pathlib import Path
+import equinox as eqx, jax, jax.numpy as jnp, numpy as np
+import ehl_jax
+from ehl_jax import _aot, _cache
+
+folder = ehl_jax.enable_compilation_cache(Path(sys.argv[1]))
+
+class Out(eqx.Module):
+    y: jax.Array
+    z: jax.Array
+
+_aot.register_output(Out, lambda: Out(0.0, 0.0))
+
+@eqx.filter_jit
+def f(x, scale, k):
+    return Out(jnp.sin(x) * scale + k, jnp.linalg.solve(jnp.eye(3) + x[:3, None] * x[None, :3], x[:3]))
+
+def files():
+    return sorted(p.name for p in folder.glob("*.exp"))
+
+x = jnp.linspace(0.0, 1.0, 5)
+ref = f(x, jnp.float64(2.0), 3)
+out = _aot.call("f", f, x, jnp.float64(2.0), 3)
+assert isinstance(out, Out) and all(np.asarray(a).tobytes() == np.asarray(b).tobytes()
+                                    for a, b in zip(jax.tree.leaves(out), jax.tree.leaves(ref)))
+assert _aot.stats()["exported"] == 1 and len(files()) == 1
+first = files()
+# a new process: the artefact is loaded, not exported again
+_aot._memo.clear()
+again = _aot.call("f", f, x, jnp.float64(5.0), 3)  # a new array value: the same program
+assert _aot.stats() == {"exported": 1, "loaded": 1, "traced": 0} and files() == first
+assert np.array_equal(again.y, f(x, jnp.float64(5.0), 3).y)
+# a mismatched key is never used: another shape, another static value, another source
+_aot.call("f", f, jnp.linspace(0.0, 1.0, 6), jnp.float64(2.0), 3)
+_aot.call("f", f, x, jnp.float64(2.0), 4)
+_aot._memo.clear(); _aot._source[:] = ["another ehl_jax"]
+_aot.call("f", f, x, jnp.float64(2.0), 3)
+assert _aot.stats()["exported"] == 4 and _aot.stats()["loaded"] == 1 and len(files()) == 4
+# not exported: a static leaf without a stable text, a call under jit
+before = _aot.stats()["traced"]
+assert np.array_equal(jax.jit(lambda v: _aot.call("f", f, v, jnp.float64(2.0), 3).y)(x), ref.y)
+g = eqx.filter_jit(lambda x, fn: x * fn(2.0))
+assert np.array_equal(_aot.call("g", g, x, lambda v: v + 1.0), x * 3.0)
+assert _aot.stats()["traced"] == before + 1 and len(files()) == 4
+# a corrupt artefact: one warning, traced and rewritten
+_aot._memo.clear(); _aot._source[:] = []
+path = folder / first[0]
+path.write_bytes(path.read_bytes()[:-1] + b"x")
+with warnings.catch_warnings(record=True) as record:
+    warnings.simplefilter("always")
+    out = _aot.call("f", f, x, jnp.float64(2.0), 3)
+    _aot._memo.clear()
+    _aot.call("f", f, x, jnp.float64(2.0), 3)
+assert [str(w.message).count("corrupt exported program") for w in record] == [1], record
+assert np.asarray(out.y).tobytes() == np.asarray(ref.y).tobytes()
+assert not list(folder.glob(".tmp-*"))
+print("ok")
+"""
+
+
+def test_exported_programs_keys_corruption_and_fallback(tmp_path):
+    proc = subprocess.run([sys.executable, "-c", _EXPORT_CHECKS, str(tmp_path / "c")], env=_env("off"),
                           capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stdout + proc.stderr
 
