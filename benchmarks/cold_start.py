@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -39,17 +40,23 @@ def _pin():
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
 
 
-def _run(argv, cache, out_dir=None) -> tuple[float, int, str]:
+def _cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _run(argv, cache, out_dir=None) -> tuple[float, float]:
+    """(wall, CPU time: user + sys) of one child."""
     env = dict(os.environ)
     env["EHL_JAX_CACHE_DIR"] = str(cache) if cache is not None else "off"
     env.setdefault("OPENBLAS_NUM_THREADS", "1")
     cmd = [sys.executable, "-m", *argv] + (["--out", str(out_dir)] if out_dir is not None else [])
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), _cpu()
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, preexec_fn=_pin, cwd=ROOT)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, _cpu() - cpu
     if proc.returncode != 0:
         print(f"  {' '.join(argv)}: exit {proc.returncode}\n{proc.stderr[-2000:]}", file=sys.stderr)
-    return wall, proc.returncode, proc.stderr
+    return wall, cpu
 
 
 def _entries(folder: Path) -> tuple[int, int]:
@@ -62,14 +69,17 @@ def measure(repeats: int, grid: int | None, work: Path) -> list[dict]:
     point = ["--n", "2", "--stokes", "1000"]
     rows = []
 
-    def record(name, command, times, extra=None):
-        row = dict(name=name, command=command, best_s=min(times), times_s=times, **(extra or {}))
+    def record(name, command, runs, extra=None):
+        times = [wall for wall, _ in runs]
+        row = dict(name=name, command=command, best_s=min(times), times_s=times,
+                   cpu_s=min(cpu for _, cpu in runs), **(extra or {}))
         rows.append(row)
-        print(f"  {name:<28} best {row['best_s']:6.2f} s  ({', '.join(f'{t:.2f}' for t in times)})", flush=True)
+        print(f"  {name:<28} best {row['best_s']:6.2f} s  ({', '.join(f'{t:.2f}' for t in times)}), "
+              f"CPU {row['cpu_s']:.2f} s", flush=True)
 
     for name, argv in (("ehl-jax --help", ["ehl_jax.cli", "--help"]),
                        ("ehl-optimize --help", ["optimize.cli", "--help"])):
-        record(name, " ".join(argv), [_run(argv, work / "unused")[0] for _ in range(max(repeats, 3))])
+        record(name, " ".join(argv), [_run(argv, work / "unused") for _ in range(max(repeats, 3))])
 
     for command in ("simulate", "gradient", "bounce"):
         argv = ["ehl_jax.cli", command, *point, *grid_args]
@@ -77,16 +87,16 @@ def measure(repeats: int, grid: int | None, work: Path) -> list[dict]:
         cold, warm, caches = [], [], []
         for i in range(repeats):
             cache = work / f"{command}-cache-{i}"
-            cold.append(_run(argv, cache, work / f"{command}-cold-{i}")[0])
+            cold.append(_run(argv, cache, work / f"{command}-cold-{i}"))
             caches.append(_entries(cache))
         # warm: the last cold run's folder, run again (also repeats times)
         for i in range(repeats):
-            warm.append(_run(argv, cache, work / f"{command}-warm-{i}")[0])
+            warm.append(_run(argv, cache, work / f"{command}-warm-{i}"))
         entries, size = caches[-1]
         record(f"{command} cold", label, cold, dict(cache_entries=entries, cache_bytes=size))
         record(f"{command} warm", label, warm, dict(cache_entries=_entries(cache)[0]))
         record(f"{command} --no-cache", label + " --no-cache",
-               [_run([*argv, "--no-cache"], None, work / f"{command}-nocache-{i}")[0] for i in range(repeats)])
+               [_run([*argv, "--no-cache"], None, work / f"{command}-nocache-{i}") for i in range(repeats)])
     return rows
 
 
