@@ -339,5 +339,12 @@ def main(argv=None) -> int:
     return 1 if history.stop_reason.startswith("step_failed") else 0
 
 
+def run() -> None:
+    """The ``ehl-optimize`` script: ``main()``, then exit without the interpreter's teardown."""
+    from ehl_jax.cli._main import exit_now
+
+    exit_now(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

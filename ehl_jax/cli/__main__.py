@@ -1,5 +1,3 @@
-import sys
+from ._main import run
 
-from ._main import main
-
-sys.exit(main())
+run()

@@ -34,7 +34,7 @@ import time
 import warnings
 from pathlib import Path
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "run", "exit_now"]
 
 # Literal copies of the library's names, so that the parser needs no JAX import; a test checks
 # that they equal ehl_jax._simulate.SOLVER_NAMES, ehl_jax._gradients.OBJECTIVES, SCENE_FIELDS,
@@ -884,5 +884,29 @@ def main(argv=None) -> int:
         return 2
 
 
+def exit_now(code: int) -> None:
+    """End the process with ``code`` after flushing stdout, stderr and logging, skipping the
+    interpreter's teardown (finalising JAX's and every module's objects: 0.3-0.5 s measured on
+    a loaded core, a sixth of a warm run). Every output was written and closed before; when a
+    non-daemon thread is still running the ordinary exit waits for it instead."""
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        if "logging" in sys.modules:
+            sys.modules["logging"].shutdown()
+    except (OSError, ValueError):
+        sys.exit(code)
+    import threading
+
+    if any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread()):
+        sys.exit(code)
+    os._exit(code)
+
+
+def run() -> None:
+    """The ``ehl-jax`` script: ``main()``, then ``exit_now``."""
+    exit_now(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
