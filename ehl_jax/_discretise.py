@@ -7,7 +7,6 @@ import math
 import equinox as eqx
 
 from ._checks import check_grid
-from ._dry_contact import contact_radius, delta_max
 from ._dynamics import Discretisation
 from ._profiles import AbstractProfile
 from ._grid import clustered_grid, uniform_grid
@@ -39,8 +38,16 @@ class GridConfig(eqx.Module):
 
 
 def dry_rim_radius(n: float) -> float:
-    """Dry contact radius at the maximum dry indentation: where the neck forms at large St."""
-    return float(contact_radius(delta_max(n), n))
+    """Dry contact radius at the maximum dry indentation: where the neck forms at large St.
+
+    ``contact_radius(delta_max(n), n)`` of ehl_jax._dry_contact in Python floats (math): the
+    grid is built from concrete values, and a dozen eager JAX programs cost a warm command line
+    0.1-0.25 s."""
+    n = float(n)
+    kappa = math.sqrt(math.pi) * math.exp(math.lgamma(n / 2 + 1) - math.lgamma(n / 2 + 0.5))
+    force_constant = (2 * n / (n + 1)) * (2 / kappa) ** (1 / n)
+    delta = ((2 * n + 1) / (2 * n * force_constant)) ** (n / (2 * n + 1))
+    return (2 * delta / kappa) ** (1 / n)
 
 
 def default_rim_width(stokes: float) -> float:

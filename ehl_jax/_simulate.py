@@ -5,6 +5,7 @@ from __future__ import annotations
 import warnings
 
 import diffrax as dfx
+import equinox as eqx
 
 import dataclasses
 
@@ -101,12 +102,16 @@ def bounce_stop(until: str = "rebound", stop_time=None, stop_gap=None,
     return BounceStop() if until == "separation" else None
 
 
+# one program (a cache look-up in a new process) instead of an eager one per operation
+_forcing = eqx.filter_jit(profile_forcing)
+
+
 def _run(profile, stokes: float, config: SolverConfig, grid: GridConfig, model: Discretisation | None,
          run_scales=None, stop: BounceStop | None = None) -> SimulationResult:
     check_config(config)
     if model is None:
         model = discretise(grid, profile, stokes, run_scales)
-    forcing = profile_forcing(model, profile, stokes, run_scales)
+    forcing = _forcing(model, profile, stokes, run_scales)
     n = float(profile.reference_exponent)
     if stop is None:
         trajectory = solve(forcing, model, config)
