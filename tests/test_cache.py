@@ -347,3 +347,18 @@ def test_help_does_not_import_jax(module):
             "assert code == 0; assert 'jax' not in sys.modules, 'jax imported'")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_warmup_warms_the_bounce_and_reports_the_folder(tmp_path):
+    cache = tmp_path / "cache"
+    proc = subprocess.run([sys.executable, "-m", "ehl_jax.cli", "warmup", "--grid", "32", "--only", "bounce"],
+                          env=_env(cache), capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert str(cache.absolute()) in proc.stdout and "exported programs" in proc.stdout, proc.stdout
+    before = _entries(cache), _exported(cache)
+    assert before[0] and len(before[1]) == 3  # the bounce, the approach's result values, the bounce's
+    run = subprocess.run([sys.executable, "-m", "ehl_jax.cli", "bounce", "--n", "3", "--stokes", "500", "--grid", "32",
+                          "--out", str(tmp_path / "out")], env=_env(cache), capture_output=True, text=True,
+                         timeout=300, cwd=ROOT)
+    assert run.returncode == 0 and WARNING not in run.stderr, run.stdout + run.stderr
+    assert (_entries(cache), _exported(cache)) == before  # nothing traced or compiled anew
