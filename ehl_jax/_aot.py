@@ -149,6 +149,9 @@ def _program(fn, key: str, tree, leaves, static):
             return False
         _cache.write_exported(key, bytes(blob))
         _stats["exported"] += 1
+        # as a later process will see it: a fresh export's outputs keep their weak types, a
+        # deserialized one's do not, and the programs around the call would differ
+        exported = jax.export.deserialize(blob)
     return jax.jit(exported.call)
 
 

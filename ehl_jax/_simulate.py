@@ -6,6 +6,8 @@ import warnings
 
 import diffrax as dfx
 import equinox as eqx
+import jax
+import jax.numpy as jnp
 
 import dataclasses
 
@@ -102,8 +104,15 @@ def bounce_stop(until: str = "rebound", stop_time=None, stop_gap=None,
     return BounceStop() if until == "separation" else None
 
 
-# one program (a cache look-up in a new process) instead of an eager one per operation
+# one program (a cache look-up in a new process) instead of an eager one per operation; its
+# numbers as arrays, so that the program is the same for every n and St
 _forcing = eqx.filter_jit(profile_forcing)
+
+
+def _as_arrays(tree):
+    return jax.tree_util.tree_map(
+        lambda x: jnp.asarray(x, dtype=jnp.float64) if isinstance(x, (float, int)) and not isinstance(x, bool) else x,
+        tree)
 
 
 def _run(profile, stokes: float, config: SolverConfig, grid: GridConfig, model: Discretisation | None,
@@ -111,7 +120,7 @@ def _run(profile, stokes: float, config: SolverConfig, grid: GridConfig, model: 
     check_config(config)
     if model is None:
         model = discretise(grid, profile, stokes, run_scales)
-    forcing = _forcing(model, profile, stokes, run_scales)
+    forcing = _forcing(model, _as_arrays(profile), jnp.asarray(stokes, dtype=jnp.float64), run_scales)
     n = float(profile.reference_exponent)
     if stop is None:
         trajectory = solve(forcing, model, config)
