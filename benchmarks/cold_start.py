@@ -1,7 +1,7 @@
 """Cold start of the command lines: whole-process wall times, each child pinned to one core.
 
     python benchmarks/cold_start.py            # grid 200 (the CLI default), best of 3
-    python benchmarks/cold_start.py --quick    # grid 32, one repeat (CI)
+    python benchmarks/cold_start.py --quick    # grid 32, one repeat, phases of simulate only (CI)
 
 Measures ``ehl-jax --help``, ``ehl-optimize --help``, ``ehl-jax simulate --n 2 --stokes 1000``,
 ``ehl-jax gradient --n 2 --stokes 1000`` and ``ehl-jax bounce --n 2 --stokes 1000`` with an empty
@@ -100,10 +100,10 @@ def measure(repeats: int, grid: int | None, work: Path) -> list[dict]:
     return rows
 
 
-def phases(repeats: int, grid: int | None, work: Path) -> list[dict]:
+def phases(repeats: int, grid: int | None, work: Path, commands=("simulate", "gradient", "bounce")) -> list[dict]:
     """Best-of-``repeats`` phases (seconds) of each command: cold, warm, warm without exporting."""
     out = []
-    for command in ("simulate", "gradient", "bounce"):
+    for command in commands:
         for kind in ("cold", "warm", "traced"):
             best = None
             for i in range(repeats):
@@ -220,7 +220,7 @@ def main(argv=None) -> int:
         print(f"cold start, {repeats} repeat(s), grid {grid or 200}, children pinned to one core", flush=True)
         start = time.perf_counter()
         rows = measure(repeats, grid, work)
-        phase_rows = phases(repeats, grid, work)
+        phase_rows = phases(repeats, grid, work, ("simulate",) if args.quick else ("simulate", "gradient", "bounce"))
         wall = time.perf_counter() - start
     finally:
         shutil.rmtree(work, ignore_errors=True)

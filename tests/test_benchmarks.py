@@ -29,6 +29,7 @@ SCRIPTS = {
     "rosenbrock": "rosenbrock.json",
     "restitution": "restitution.json",
     "executor": "executor_quick.json",
+    "cold_start": "cold_start_quick.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -47,7 +48,7 @@ def _load(name):
 
 
 # quick presets over about a minute on the 2-core machine: in the slow run (pytest -m slow)
-SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution"}
+SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "cold_start"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SCRIPTS)])
