@@ -32,6 +32,7 @@ SCRIPTS = {
     "bounce_energy": "bounce_energy.json",
     "gradient_solvers": "gradient_solvers.json",
     "default_run": "default_run.json",
+    "cold_start": "cold_start_quick.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -51,7 +52,8 @@ def _load(name):
 
 # quick presets over about a minute on the 2-core machine: in the slow run (pytest -m slow)
 SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "bounce_energy",
-        "gradient_solvers", "cost", "executor", "stability", "forward"}
+        "gradient_solvers", "cost", "executor", "stability", "forward",
+        "cold_start"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SCRIPTS)])
