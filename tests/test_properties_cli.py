@@ -64,8 +64,10 @@ SWEEP_FLAGS = {
     "--batch-size": _ints_below(1),
     "--rtol": UNIT_INTERVAL,
     "--grid": _ints_below(16, huge=10**6),
-    "--n": st.one_of(_floats_outside(1.0, 16.0, closed=(True, True)).map(lambda v: f"2,{v}"), GARBAGE),
-    "--stokes": st.one_of(NOT_POSITIVE.map(lambda v: f"100,{v}"), GARBAGE),
+    # a list flag: "1,2" (garbage for a number) is a valid list, and "2,1,2" a list with a repeat
+    "--n": st.one_of(_floats_outside(1.0, 16.0, closed=(True, True)).map(lambda v: f"2,{v}"), GARBAGE).filter(
+        lambda text: "1,2" not in text),
+    "--stokes": st.one_of(NOT_POSITIVE.map(lambda v: f"100,{v}"), GARBAGE).filter(lambda text: "1,2" not in text),
 }
 OPTIMIZE_FLAGS = {
     "--rtol": UNIT_INTERVAL,

@@ -757,6 +757,15 @@ def _float_list(flag: str, text: str) -> list[float]:
         raise ValueError(f"{flag} {text!r}: not all numbers") from None
 
 
+def _once(flag: str, values: list[float]) -> list[float]:
+    """The values of a list flag, each once (a sweep's axis); ValueError naming the flag."""
+    repeated = sorted({v for i, v in enumerate(values) if v in values[:i]})
+    if repeated:
+        raise ValueError(f"{flag} {','.join(f'{v:g}' for v in values)}: {', '.join(f'{v:g}' for v in repeated)} "
+                         "repeated (each value once)")
+    return values
+
+
 def _sweep_inputs(args):
     """(exponents, Stokes numbers, grid, config) of ``ehl-jax sweep``; ValueError on bad input."""
     import dataclasses
@@ -765,8 +774,8 @@ def _sweep_inputs(args):
 
     from ehl_jax._checks import check_config, check_count
 
-    exponents = check_exponents(_float_list("--n", args.n), "--n")
-    stokes = check_stokes_numbers(_float_list("--stokes", args.stokes), "--stokes")
+    exponents = _once("--n", check_exponents(_float_list("--n", args.n), "--n"))
+    stokes = _once("--stokes", check_stokes_numbers(_float_list("--stokes", args.stokes), "--stokes"))
     for flag, value in (("--batch-size", args.batch_size), ("--max-steps", args.max_steps)):
         if value is not None:
             check_count(flag, value)
