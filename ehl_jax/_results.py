@@ -36,6 +36,11 @@ class TimeSeries(eqx.Module):
     gap: np.ndarray  # (times, cells)
 
 
+def _scalar_fields(record) -> tuple[str, ...]:
+    """The str, float and int fields of a result record, in their order (result.json reads them)."""
+    return tuple(name for name, kind in record.__annotations__.items() if kind in ("str", "float", "int"))
+
+
 class BounceSeries(eqx.Module):
     """D, V and the energies at every accepted step of the approach and the bounce."""
 
@@ -85,9 +90,7 @@ class BounceResult(eqx.Module):
 
 
 # the bounce's scalar fields, in their order (result.json reads them)
-BOUNCE_FIELDS = tuple(
-    name for name, kind in BounceResult.__annotations__.items() if kind in ("str", "float", "int")
-)
+BOUNCE_FIELDS = _scalar_fields(BounceResult)
 
 
 class SimulationResult(eqx.Module):
@@ -140,9 +143,7 @@ _FAILED_NAN = ("bubble_volume", "bubble_volume_smooth", "dimple_depth", "bubble_
 _FROM_OBSERVABLES = ("bubble_volume", "dimple_depth", "r_rim", "h_min", "h_center", "p_max", "r_p_max", "u_center")
 
 # the scalar fields of a result, in their order (result.json and the tables read them)
-SCALAR_FIELDS = tuple(
-    name for name, kind in SimulationResult.__annotations__.items() if kind in ("str", "float", "int")
-)
+SCALAR_FIELDS = _scalar_fields(SimulationResult)
 
 
 def _series_values(y, forcing: Forcing, model: Discretisation) -> dict:

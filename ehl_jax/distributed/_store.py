@@ -32,6 +32,15 @@ MESSAGE_CHARS = 400
 _COORDS = ("n", "St")
 
 
+def _variable(kind: str) -> tuple[np.dtype, object]:
+    """(dtype, fill) of a record field annotated ``kind`` ('str', 'int' or a float)."""
+    if kind == "str":
+        return np.dtype(f"<U{MESSAGE_CHARS}"), ""
+    if kind == "int":
+        return np.dtype(np.int64), -1
+    return np.dtype(np.float64), math.nan
+
+
 def _variables() -> dict[str, tuple[np.dtype, object]]:
     """name -> (dtype, fill) of every stored variable, in row order."""
     kinds = SimulationResult.__annotations__
@@ -39,19 +48,11 @@ def _variables() -> dict[str, tuple[np.dtype, object]]:
     for name in SCALAR_FIELDS:
         if name in ("n", "stokes", "status"):
             continue
-        kind = kinds[name]
-        if kind == "str":
-            out[name] = (np.dtype(f"<U{MESSAGE_CHARS}"), "")
-        elif kind == "int":
-            out[name] = (np.dtype(np.int64), -1)
-        else:
-            out[name] = (np.dtype(np.float64), math.nan)
+        out[name] = _variable(kinds[name])
     # the bounce's (NaN, -1 or "" for an approach-only sweep)
     bounce_kinds = BounceResult.__annotations__
     for name in BOUNCE_FIELDS:
-        kind = bounce_kinds[name]
-        out[f"bounce_{name}"] = ((np.dtype(f"<U{MESSAGE_CHARS}"), "") if kind == "str"
-                                 else (np.dtype(np.int64), -1) if kind == "int" else (np.dtype(np.float64), math.nan))
+        out[f"bounce_{name}"] = _variable(bounce_kinds[name])
     out["ok"] = (np.dtype(np.int8), PENDING)
     out["wall_s"] = (np.dtype(np.float64), math.nan)
     return out
