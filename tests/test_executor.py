@@ -261,3 +261,50 @@ def test_bounce_sweep_stores_the_restitution_map(tmp_path):
     # an approach-only store has no bounce numbers, and the two sweeps are not the same sweep
     with pytest.raises(ValueError):
         run_sweep([2.0], [100.0, 1000.0], store, grid=GRID, executor=LocalExecutor(), progress=False)
+
+
+def test_physical_sweep_rows_are_the_direct_runs_in_si_units(tmp_path, executor, capsys):
+    """n x V0 of the elastomer in air: each row is the direct ``simulate`` of its scene (bit for
+    bit), and its SI values are that result's fields times its own scales."""
+    from ehl_jax.distributed import run_physical_sweep
+
+    speeds, material = [0.02, 0.05], {"radius": 5e-3, "viscosity": 1.81e-5}
+    report = run_physical_sweep([2.0, 3.0], speeds, tmp_path / "p.zarr", material=material, grid=GRID,
+                                executor=LocalExecutor(), progress=False)
+    assert report.ok and report.computed == 4
+    ds = open_sweep(tmp_path / "p.zarr")
+    assert list(ds.V0.values) == speeds and "St" in ds.data_vars
+    for i, n in enumerate([2.0, 3.0]):
+        for j, speed in enumerate(speeds):
+            scene = ehl_jax.scenes.default_scene(n=n, approach_speed=speed, **material)
+            direct = ehl_jax.simulate(scene, grid=GRID)
+            sc = direct.scales
+            assert ds.bubble_volume.values[i, j] == direct.bubble_volume
+            assert ds.St.values[i, j] == float(sc.stokes)
+            assert ds.bubble_volume_physical.values[i, j] == direct.bubble_volume * float(sc.volume)
+            assert ds.h_min_physical.values[i, j] == direct.h_min * float(sc.height)
+            assert ds.t_end_physical.values[i, j] == direct.t_end * float(sc.time)
+            assert ds.pressure_over_ambient.values[i, j] == ehl_jax.film_validity(scene, direct)["pressure_over_ambient"]
+    # the command line over the two-worker cluster gives the same rows
+    argv = ["sweep", "--n", "2,3", "--V", "0.02,0.05", "--radius", "5e-3", "--eta", "1.81e-5", "--cells", "32",
+            "--no-progress", "--scheduler", executor.client.scheduler.address, "--no-cache", "--out", str(tmp_path / "cli")]
+    assert main(argv) == 0 and "V0 m/s" in capsys.readouterr().out
+    assert_same_rows(open_sweep(tmp_path / "cli" / "sweep.zarr"), ds)
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--V", "0.05", "--stokes", "100"], "--stokes and --V: give either"),
+        (["--V", "0.05,-1"], "V=-1.0: must be > 0"),
+        (["--V", "0.05,0.05"], "--V 0.05,0.05: 0.05 repeated"),
+        (["--mass", "1"], "--mass: only with a physical sweep (--V LIST)"),
+        (["--V", "0.05", "--poisson", "0.7"], "poisson=0.7: must be in (-1, 0.5]"),
+        (["--V", "0.05", "--batch"], "--V and --batch"),
+    ],
+)
+def test_cli_rejects_bad_physical_sweeps(flags, message, tmp_path, capsys):
+    out = tmp_path / "never"
+    code = main(["sweep", *flags, "--no-cache", "--out", str(out)])
+    assert code == 2 and message in capsys.readouterr().err
+    assert not out.exists()

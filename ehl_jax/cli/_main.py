@@ -722,8 +722,17 @@ def _add_sweep(sub) -> None:
         "--n", default="1.5,2,3,6", metavar="LIST", help="comma-separated exponents in [1, 16] (default 1.5,2,3,6)"
     )
     p.add_argument(
-        "--stokes", default="100,1000", metavar="LIST", help="comma-separated Stokes numbers > 0 (default 100,1000)"
+        "--stokes", default=None, metavar="LIST", help="comma-separated Stokes numbers > 0 (default 100,1000)"
     )
+    phys = p.add_argument_group(
+        "physical sweep (SI units; instead of --stokes): n x V0 for a hemisphere-like tip through the "
+        "normalisation point of --radius (k follows n); rows gain St, SI values and P/p_atm, phi")
+    phys.add_argument("--V", default=None, metavar="LIST", help="comma-separated approach speeds V0 [m/s]")
+    for flag, unit, default in (("--radius", "m", "7.1e-3"), ("--mass", "kg", "(2/3) pi rho R^3"),
+                                ("--e-star", "Pa", "E/(1 - nu^2), E = 1.1 MPa"), ("--eta", "Pa s", "air, 1.81e-5"),
+                                ("--density", "kg/m^3", "1140"), ("--poisson", "", "0.47")):
+        phys.add_argument(flag, type=float, default=None,
+                          help=f"{flag[2:]}{f' [{unit}]' if unit else ''} (default {default}; only with --V)")
     num = _add_numerics(p)
     num.add_argument("--cells", dest="grid", type=int, default=argparse.SUPPRESS, metavar="N", help="as --grid")
     num.add_argument("--max-steps", type=int, metavar="M", help="solver step limit per scene (default 4096)")
@@ -775,7 +784,11 @@ def _sweep_inputs(args):
     from ehl_jax._checks import check_config, check_count
 
     exponents = _once("--n", check_exponents(_float_list("--n", args.n), "--n"))
-    stokes = _once("--stokes", check_stokes_numbers(_float_list("--stokes", args.stokes), "--stokes"))
+    args.material = _sweep_material(args)
+    if args.V is not None:
+        stokes = _once("--V", [check_positive("V", v) for v in _float_list("--V", args.V)])
+    else:
+        stokes = _once("--stokes", check_stokes_numbers(_float_list("--stokes", args.stokes or "100,1000"), "--stokes"))
     for flag, value in (("--batch-size", args.batch_size), ("--max-steps", args.max_steps)):
         if value is not None:
             check_count(flag, value)
@@ -786,6 +799,28 @@ def _sweep_inputs(args):
         config = dataclasses.replace(config, max_steps=args.max_steps)
         check_config(config)
     return exponents, stokes, grid, config
+
+
+SWEEP_MATERIAL_FLAGS = (("--radius", "radius"), ("--mass", "mass"), ("--e-star", "e_star"), ("--eta", "viscosity"),
+                        ("--density", "density"), ("--poisson", "poisson"))
+
+
+def _sweep_material(args) -> dict | None:
+    """The material of a physical sweep (--V), checked; None for a dimensionless one."""
+    given = {field: getattr(args, field if field != "viscosity" else "eta") for _, field in SWEEP_MATERIAL_FLAGS}
+    given = {field: value for field, value in given.items() if value is not None}
+    if args.V is None:
+        if given:
+            flags = [flag for flag, field in SWEEP_MATERIAL_FLAGS if field in given]
+            raise ValueError(f"{', '.join(flags)}: only with a physical sweep (--V LIST)")
+        return None
+    if args.stokes is not None:
+        raise ValueError("--stokes and --V: give either Stokes numbers (dimensionless) or approach speeds (physical)")
+    if args.batch or args.batch_size is not None:
+        raise ValueError("--V and --batch (or --batch-size): the vmapped batch runs dimensionless scenes; drop --batch")
+    from ehl_jax.distributed._run import check_material
+
+    return check_material(given)
 
 
 def _check_execution(args) -> None:
@@ -855,18 +890,28 @@ def _cmd_sweep_dask(args, exponents, stokes, grid, config) -> int:
         from ehl_jax.distributed._executor import distributed
     except ImportError as exc:
         raise ValueError(str(exc)) from None
+    from ehl_jax.distributed import run_physical_sweep
+
     store = Path(args.out) / "sweep.zarr"
+    physical = args.material is not None
+    if physical:  # a bad material fails before any worker starts
+        _check_physical_sweep(exponents, stokes, args.material)
     executor = DaskExecutor(args.workers, scheduler=args.scheduler, timeout=args.timeout,
                             cache=args.cache_dir is not None)
+    axis = "V0 [m/s]" if physical else "St"
     print(
-        f"sweeping {len(exponents) * len(stokes)} scenes (n = {','.join(f'{n:g}' for n in exponents)} x St = "
+        f"sweeping {len(exponents) * len(stokes)} scenes (n = {','.join(f'{n:g}' for n in exponents)} x {axis} = "
         f"{','.join(f'{s:g}' for s in stokes)}, N={grid.n_cells}) on {executor.describe()}, one task per scene, "
         f"rows to {store}; each worker compiles once (~20-40 s; seconds from the compilation cache)",
         flush=True,
     )
     try:
-        report = run_sweep(exponents, stokes, store, grid=grid, config=config, executor=executor,
-                           progress=not args.no_progress, bounce=args.bounce)
+        if physical:
+            report = run_physical_sweep(exponents, stokes, store, material=args.material, grid=grid, config=config,
+                                        executor=executor, progress=not args.no_progress, bounce=args.bounce)
+        else:
+            report = run_sweep(exponents, stokes, store, grid=grid, config=config, executor=executor,
+                               progress=not args.no_progress, bounce=args.bounce)
     except KeyboardInterrupt:
         print(f"interrupted: the finished rows are kept in {store}; run the same command again to finish",
               file=sys.stderr)
@@ -882,6 +927,17 @@ def _cmd_sweep_dask(args, exponents, stokes, grid, config) -> int:
     json_path, png_path = write_outputs(report, args.out, **extra)
     print(f"wrote {json_path}, {png_path.name}, {store.name}")
     return 0 if report.ok else 1
+
+
+def _check_physical_sweep(exponents, speeds, material) -> None:
+    """Every scene of a physical sweep, checked as ``simulate`` checks it (ValueError naming the
+    field), before any worker starts."""
+    from ehl_jax._simulate import check_scene
+    from ehl_jax.distributed._tasks import physical_scene, scene_of
+
+    for n in exponents:
+        for speed in speeds:
+            check_scene(scene_of(physical_scene(n, speed, material)), warn=False)
 
 
 def _prepare(args) -> None:

@@ -13,6 +13,7 @@ __all__ = [
     "SweepReport",
     "SweepStore",
     "open_sweep",
+    "run_physical_sweep",
     "run_sweep",
     "solve_scene",
     "summary_table",
@@ -28,6 +29,7 @@ _LAZY = {
     "open_sweep": "_store",
     "SweepReport": "_run",
     "run_sweep": "_run",
+    "run_physical_sweep": "_run",
     "summary_table": "_run",
     "write_outputs": "_run",
 }
@@ -54,6 +56,6 @@ from typing import TYPE_CHECKING  # noqa: E402
 if TYPE_CHECKING:
     from ._executor import DaskExecutor  # noqa: E402
     from ._local import LocalExecutor  # noqa: E402
-    from ._run import SweepReport, run_sweep, summary_table, write_outputs  # noqa: E402
+    from ._run import SweepReport, run_physical_sweep, run_sweep, summary_table, write_outputs  # noqa: E402
     from ._store import SweepStore, open_sweep  # noqa: E402
     from ._tasks import SCENE_KINDS, solve_scene  # noqa: E402

@@ -1,5 +1,6 @@
 """``run_sweep``: every (n, St) scene as one task on an executor, each row written to the sweep's
-zarr store as it finishes; a restarted sweep runs only the scenes not yet in the store."""
+zarr store as it finishes; a restarted sweep runs only the scenes not yet in the store.
+``run_physical_sweep``: the same over (n, V0) for a physical scene in SI units."""
 
 from __future__ import annotations
 
@@ -12,15 +13,15 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from .._checks import check_config
+from .._checks import check_config, check_in_range, check_positive
 from .._discretise import GridConfig, discretise
 from .._solve import SolverConfig
 from .._sweep import check_exponents, check_stokes_numbers
 from ._deps import extra_versions, require
 from ._store import SweepStore
-from ._tasks import dimensionless_scene, settings_of, solve_scene
+from ._tasks import MATERIAL_FIELDS, dimensionless_scene, physical_scene, scene_of, settings_of, solve_scene
 
-__all__ = ["SweepReport", "run_sweep", "summary_table", "write_outputs"]
+__all__ = ["SweepReport", "run_sweep", "run_physical_sweep", "summary_table", "write_outputs"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,25 +110,105 @@ def run_sweep(
     stokes_numbers = _unique("stokes_numbers", check_stokes_numbers(stokes_numbers))
     check_config(config)
     discretise(grid, exponents[0], stokes_numbers[0])  # a bad grid fails here
-    settings = settings_of(grid, config)
     kind = "bounce" if bounce else "dimensionless"
-    sweep_settings = {"kind": kind, "n": exponents, "St": stokes_numbers, **settings}
-    scenes = len(exponents) * len(stokes_numbers)
+    sweep_settings = {"kind": kind, "n": exponents, "St": stokes_numbers}
+
+    def spec(i, j):
+        return dimensionless_scene(exponents[i], stokes_numbers[j], kind)
+
+    return _run(exponents, "St", stokes_numbers, spec, sweep_settings, store, grid, config, executor, workers,
+                scheduler, progress, on_row)
+
+
+def run_physical_sweep(
+    exponents,
+    speeds,
+    store,
+    *,
+    material: dict | None = None,
+    grid: GridConfig = GridConfig(),
+    config: SolverConfig = SolverConfig(),
+    executor=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    on_row=None,
+    bounce: bool = False,
+) -> SweepReport:
+    """Every (n, V0) scene of a physical scene in SI units: ``ehl_jax.default_scene(n,
+    approach_speed=V0, **material)``, i.e. the tip through the normalisation point of
+    ``material['radius']`` (k follows n), on an executor as ``run_sweep`` does. The store's
+    dimensions are n x V0 [m/s]; each row also has its St and its values in SI units
+    (``t_end_physical`` [s], ``bubble_volume_physical`` [m^3], ``h_min_physical`` [m],
+    ``p_max_physical`` [Pa], ...) and the validity numbers ``pressure_over_ambient``,
+    ``suction_over_ambient`` (a bounce) and ``phi``. material: keywords of ``default_scene``
+    (``MATERIAL_FIELDS``; default the elastomer hemisphere in air). bounce: the whole bounce
+    (rows gain ``bounce_restitution``, ...)."""
+    exponents = _unique("exponents", check_exponents(exponents))
+    speeds = _unique("speeds", [check_positive(f"speeds[{i}]", v, "m/s") for i, v in enumerate(_listed("speeds", speeds))])
+    material = check_material(material)
+    check_config(config)
+    from .._simulate import check_scene
+
+    first = {"kind": "physical", "n": exponents[0], "V0": speeds[0], "material": material}
+    check_scene(scene_of(first), warn=False)  # a bad material fails here, naming the field
+    discretise(grid, exponents[0], 1.0)  # a bad grid fails here
+    kind = "physical-bounce" if bounce else "physical"
+    sweep_settings = {"kind": kind, "n": exponents, "V0": speeds, "material": material}
+
+    def spec(i, j):
+        return physical_scene(exponents[i], speeds[j], material, bounce)
+
+    return _run(exponents, "V0", speeds, spec, sweep_settings, store, grid, config, executor, workers, scheduler,
+                progress, on_row)
+
+
+def _listed(name: str, values) -> list:
+    try:
+        values = list(values)
+    except TypeError:
+        raise ValueError(f"{name}={values!r}: must be a list of numbers") from None
+    if not values:
+        raise ValueError(f"{name}: empty; give at least one value")
+    return values
+
+
+def check_material(material: dict | None) -> dict:
+    """The material keywords of a physical sweep, checked: known names, finite positive values
+    (the Poisson ratio in (-1, 0.5]); ValueError naming the field otherwise."""
+    material = dict(material or {})
+    unknown = sorted(set(material) - set(MATERIAL_FIELDS))
+    if unknown:
+        raise ValueError(f"material: unknown field(s) {', '.join(unknown)}; allowed are {', '.join(MATERIAL_FIELDS)}")
+    for name, value in material.items():
+        if name == "poisson":
+            material[name] = check_in_range("poisson", value, -1.0, 0.5, closed=(False, True))
+        else:
+            material[name] = check_positive(name, value)
+    return {name: float(value) for name, value in material.items()}
+
+
+def _run(exponents, second, values, spec, sweep_settings, store, grid, config, executor, workers, scheduler,
+         progress, on_row) -> SweepReport:
+    """The sweep over n x ``second`` (St or V0) of scene specs ``spec(i, j)``."""
+    settings = settings_of(grid, config)
+    sweep_settings = {**sweep_settings, **settings}
+    scenes = len(exponents) * len(values)
     start = time.perf_counter()
     executor, owned = _open_executor(executor, workers, scheduler)  # checks workers, scheduler
     exists = SweepStore.check(store, sweep_settings)  # before any cluster starts
-    if exists and not SweepStore(Path(store), tuple(exponents), tuple(stokes_numbers)).pending():
+    if exists and not SweepStore(Path(store), tuple(exponents), tuple(values), second).pending():
         executor = None  # nothing to run: no cluster
     scene_s = 0.0
     try:
         if executor is not None and hasattr(executor, "start"):
             executor.start()  # an unreachable scheduler fails here, before the store is made
-        store = SweepStore.open(store, exponents, stokes_numbers, sweep_settings, _versions())
+        store = SweepStore.open(store, exponents, values, sweep_settings, _versions(), second)
         pending = store.pending()
         if pending:
-            specs = [dimensionless_scene(exponents[i], stokes_numbers[j], kind) for i, j in pending]
+            specs = [spec(i, j) for i, j in pending]
             # the costly scenes first (the step count grows with St, then n): a shorter tail
-            priorities = [sorted(stokes_numbers).index(spec["St"]) for spec in specs]
+            priorities = [sorted(values).index(values[j]) for _, j in pending]
             with _progress(scenes, scenes - len(pending), progress) as bar:
                 scene_s = _drain(executor, specs, settings, priorities, pending, store, bar, on_row)
     finally:
@@ -159,9 +240,10 @@ def _fmt(value, digits: int = 6) -> str:
 
 def summary_table(report: SweepReport) -> str:
     """The rows as a text table, the count of each status and the failures."""
-    head = f"  {'n':>6} {'St':>8} {'status':<12} {'t_end':>9} {'bubble':>11} {'dimple':>11} {'h_min':>10} {'steps':>9} {'run s':>7}"
+    speed = any("V0" in r for r in report.rows)
+    head = ("  " + (f"{'V0 m/s':>8}" if speed else "")) + f"  {'n':>6} {'St':>8} {'status':<12} {'t_end':>9} {'bubble':>11} {'dimple':>11} {'h_min':>10} {'steps':>9} {'run s':>7}"
     lines = [head] + [
-        f"  {r['n']:>6g} {r['St']:>8g} {r['status']:<12} {_fmt(r['t_end']):>9} {_fmt(r['bubble_volume']):>11} "
+        "  " + (f"{r['V0']:>8g}" if speed else "") + f"  {r['n']:>6g} {r['St']:>8g} {r['status']:<12} {_fmt(r['t_end']):>9} {_fmt(r['bubble_volume']):>11} "
         f"{_fmt(r['dimple_depth']):>11} {_fmt(r['h_min'], 4):>10} {r['steps_accepted']:>5}/{r['steps_rejected']:<3} "
         f"{r['wall_s']:>7.2f}"
         + (f" {r['bounce_status']:<10} e = {_fmt(r['bounce_restitution'])}" if r.get("bounce_status") else "")
@@ -188,5 +270,6 @@ def write_outputs(report: SweepReport, out_dir, **extra) -> tuple[Path, Path]:
     json_path = out_dir / "sweep.json"
     json_path.write_text(json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n")
     title = f"sweep: {report.scenes} scenes, {len(report.failed)} failed"
-    png_path = plot_sweep_rows(list(report.rows), out_dir / "sweep.png", title)
+    line_key = "V0" if any("V0" in r for r in report.rows) else "St"
+    png_path = plot_sweep_rows(list(report.rows), out_dir / "sweep.png", title, line_key=line_key)
     return json_path, png_path

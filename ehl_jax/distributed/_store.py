@@ -1,4 +1,5 @@
-"""The labelled store of a sweep: an xarray Dataset in zarr, dimensions n x St, one variable per
+"""The labelled store of a sweep: an xarray Dataset in zarr, dimensions n x St (a dimensionless
+sweep) or n x V0 (a physical one, V0 in m/s; St is then a variable), one variable per
 observable, written one scene at a time as the scenes finish.
 
 Layout: zarr format 2 (its fixed-length strings have a stable specification; format 3 warns that
@@ -29,7 +30,7 @@ __all__ = ["SweepStore", "open_sweep", "PENDING", "STORE_ATTR"]
 PENDING = -1
 STORE_ATTR = "ehl_jax_sweep"
 MESSAGE_CHARS = 400
-_COORDS = ("n", "St")
+SECOND_AXES = ("St", "V0")
 
 
 def _variable(kind: str) -> tuple[np.dtype, object]:
@@ -41,8 +42,9 @@ def _variable(kind: str) -> tuple[np.dtype, object]:
     return np.dtype(np.float64), math.nan
 
 
-def _variables() -> dict[str, tuple[np.dtype, object]]:
-    """name -> (dtype, fill) of every stored variable, in row order."""
+def _variables(second: str = "St") -> dict[str, tuple[np.dtype, object]]:
+    """name -> (dtype, fill) of every stored variable, in row order, for a sweep over n x
+    ``second`` (St: dimensionless; V0: physical, with St, the SI values and the validity numbers)."""
     kinds = SimulationResult.__annotations__
     out = {"status": (np.dtype(np.int8), PENDING)}
     for name in SCALAR_FIELDS:
@@ -55,10 +57,16 @@ def _variables() -> dict[str, tuple[np.dtype, object]]:
         out[f"bounce_{name}"] = _variable(bounce_kinds[name])
     out["ok"] = (np.dtype(np.int8), PENDING)
     out["wall_s"] = (np.dtype(np.float64), math.nan)
+    if second == "V0":
+        from ._tasks import PHYSICAL_BOUNCE_ROW, PHYSICAL_ROW, VALIDITY_ROW
+
+        for name in ("St", *PHYSICAL_ROW, *PHYSICAL_BOUNCE_ROW, *VALIDITY_ROW):
+            out[name] = (np.dtype(np.float64), math.nan)
     return out
 
 
 VARIABLES = _variables()
+_VARIABLES = {second: _variables(second) for second in SECOND_AXES}
 
 
 def _flatten(data, prefix: str = "") -> dict:
@@ -76,16 +84,17 @@ def _differences(ours: dict, theirs: dict) -> list[str]:
             if a.get(key) != b.get(key)]
 
 
-def _create(path: Path, exponents, stokes, settings: dict, versions: dict) -> None:
+def _create(path: Path, exponents, second_values, settings: dict, versions: dict, second: str = "St") -> None:
     xr = require("xarray")
     require("zarr")
-    shape = (len(exponents), len(stokes))
-    data = {name: (_COORDS, np.full(shape, fill, dtype)) for name, (dtype, fill) in VARIABLES.items()}
+    variables = _VARIABLES[second]
+    shape = (len(exponents), len(second_values))
+    data = {name: (("n", second), np.full(shape, fill, dtype)) for name, (dtype, fill) in variables.items()}
     attrs = {STORE_ATTR: json.dumps(settings, sort_keys=True), "versions": json.dumps(versions, sort_keys=True),
              "status_codes": json.dumps({status.name: int(status) for status in Status} | {"pending": PENDING})}
-    ds = xr.Dataset(data, coords={"n": list(exponents), "St": list(stokes)}, attrs=attrs)
-    encoding = {name: {"chunks": (1, 1)} for name in VARIABLES}
-    for name, (dtype, fill) in VARIABLES.items():
+    ds = xr.Dataset(data, coords={"n": list(exponents), second: list(second_values)}, attrs=attrs)
+    encoding = {name: {"chunks": (1, 1)} for name in variables}
+    for name, (dtype, fill) in variables.items():
         if dtype.kind == "i":
             encoding[name]["_FillValue"] = fill
     ds.to_zarr(path, mode="w-", zarr_format=2, consolidated=True, encoding=encoding)
@@ -93,15 +102,24 @@ def _create(path: Path, exponents, stokes, settings: dict, versions: dict) -> No
 
 class SweepStore:
     """A sweep's zarr store, open for writing rows. ``open`` creates it or checks that it was
-    written by the same sweep (same settings)."""
+    written by the same sweep (same settings). ``second``: the second axis, St or V0."""
 
-    def __init__(self, path: Path, exponents: tuple, stokes: tuple):
+    def __init__(self, path: Path, exponents: tuple, second_values: tuple, second: str = "St"):
         zarr = require("zarr")
         self.path = path
         self.exponents = exponents
-        self.stokes_numbers = stokes
+        self.second = second
+        self.second_values = second_values
+        self._variables = _VARIABLES[second]
         group = zarr.open_group(str(path), mode="r+", zarr_format=2)
-        self._arrays = {name: group[name] for name in VARIABLES}
+        self._arrays = {name: group[name] for name in self._variables}
+
+    @property
+    def stokes_numbers(self) -> tuple:
+        """The St axis of a dimensionless sweep."""
+        if self.second != "St":
+            raise AttributeError(f"a sweep over n x {self.second} has no St axis")
+        return self.second_values
 
     @staticmethod
     def check(path, settings: dict) -> bool:
@@ -119,16 +137,16 @@ class SweepStore:
         return True
 
     @classmethod
-    def open(cls, path, exponents, stokes, settings: dict, versions: dict) -> SweepStore:
+    def open(cls, path, exponents, second_values, settings: dict, versions: dict, second: str = "St") -> SweepStore:
         """The store at ``path``: created with the axes, settings and versions when missing,
         else checked (``check``; the store is left as it is when it fails)."""
         path = Path(path)
         if not cls.check(path, settings):
-            _create(path, exponents, stokes, settings, versions)
-        return cls(path, tuple(exponents), tuple(stokes))
+            _create(path, exponents, second_values, settings, versions, second)
+        return cls(path, tuple(exponents), tuple(second_values), second)
 
     def statuses(self) -> np.ndarray:
-        """The (n, St) array of status codes (-1: not finished)."""
+        """The (n, St or V0) array of status codes (-1: not finished)."""
         return np.asarray(self._arrays["status"][...])
 
     def pending(self) -> list[tuple[int, int]]:
@@ -140,19 +158,19 @@ class SweepStore:
         for name, array in self._arrays.items():
             if name == "status":
                 continue
-            value = row.get(name, VARIABLES[name][1])
+            value = row.get(name, self._variables[name][1])
             if name in ("message", "bounce_message"):
                 value = str(value)[:MESSAGE_CHARS]
             array[i, j] = value
         self._arrays["status"][i, j] = int(Status[row["status"]])
 
     def rows(self) -> list[dict]:
-        """Every finished scene's row, n-major (keys n, St, status (name), ok (bool), ...)."""
+        """Every finished scene's row, n-major (keys n, St or V0, status (name), ok (bool), ...)."""
         values = {name: np.asarray(array[...]) for name, array in self._arrays.items()}
         rows = []
         for i, j in np.argwhere(values["status"] != PENDING):
-            row = {"n": self.exponents[i], "St": self.stokes_numbers[j]}
-            for name in VARIABLES:
+            row = {"n": self.exponents[i], self.second: self.second_values[j]}
+            for name in self._variables:
                 value = values[name][i, j].item()
                 row[name] = Status(value).name if name == "status" else bool(value) if name == "ok" else value
             rows.append(row)

@@ -17,7 +17,28 @@ from __future__ import annotations
 import json
 import time
 
-__all__ = ["SCENE_KINDS", "dimensionless_scene", "row_of", "settings_of", "configs_of", "solve_scene", "register_pickling"]
+__all__ = ["SCENE_KINDS", "MATERIAL_FIELDS", "dimensionless_scene", "physical_scene", "row_of", "settings_of",
+           "configs_of", "solve_scene", "register_pickling"]
+
+# the keywords of ehl_jax.default_scene that a physical sweep's material may give (SI units)
+MATERIAL_FIELDS = ("radius", "young", "poisson", "density", "viscosity", "mass", "e_star")
+
+# physical values of a physical scene's row: name -> (dimensionless field, scale, unit)
+PHYSICAL_ROW = {
+    "t_end_physical": ("t_end", "time", "s"),
+    "bubble_volume_physical": ("bubble_volume", "volume", "m^3"),
+    "dimple_depth_physical": ("dimple_depth", "height", "m"),
+    "h_min_physical": ("h_min", "height", "m"),
+    "p_max_physical": ("p_max", "pressure", "Pa"),
+    "r_rim_physical": ("r_rim", "radius", "m"),
+}
+PHYSICAL_BOUNCE_ROW = {
+    "bounce_min_pressure_physical": ("min_pressure", "pressure", "Pa"),
+    "bounce_contact_time_physical": ("contact_time", "time", "s"),
+}
+# scene numbers of a physical row (docs/model.md section 19 and section 1)
+VALIDITY_ROW = {"pressure_over_ambient": "P / p_atm", "suction_over_ambient": "|p_min| P / p_atm (bounce)",
+                "phi": "quasi-static number phi"}
 
 
 def dimensionless_scene(n: float, stokes: float, kind: str = "dimensionless") -> dict:
@@ -38,8 +59,39 @@ def _run_bounce(spec: dict, grid, config):
     return simulate_dimensionless(spec["n"], spec["St"], config=config, grid=grid, until="separation")
 
 
+def physical_scene(n: float, speed: float, material: dict, bounce: bool = False) -> dict:
+    """The spec of a physical scene: ``ehl_jax.default_scene(n, approach_speed=speed, **material)``
+    (the profile through the normalisation point of ``material['radius']``, k following n), its
+    approach or with ``bounce`` the whole bounce."""
+    return {"kind": "physical-bounce" if bounce else "physical", "n": float(n), "V0": float(speed),
+            "material": dict(material)}
+
+
+def scene_of(spec: dict):
+    """The ``Scene`` of a physical spec."""
+    from .._scenes import default_scene
+
+    return default_scene(n=spec["n"], approach_speed=spec["V0"], **spec["material"])
+
+
+def _run_physical(spec: dict, grid, config, until: str = "rebound"):
+    import warnings
+
+    from .._simulate import FilmValidityWarning, simulate
+
+    # a worker's warnings reach no one: the row carries the numbers instead (VALIDITY_ROW)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FilmValidityWarning)
+        return simulate(scene_of(spec), config=config, grid=grid, until=until)
+
+
+def _run_physical_bounce(spec: dict, grid, config):
+    return _run_physical(spec, grid, config, until="separation")
+
+
 # scene kind -> function(spec, grid, config) -> SimulationResult
-SCENE_KINDS = {"dimensionless": _run_dimensionless, "bounce": _run_bounce}
+SCENE_KINDS = {"dimensionless": _run_dimensionless, "bounce": _run_bounce, "physical": _run_physical,
+               "physical-bounce": _run_physical_bounce}
 
 
 def settings_of(grid, config) -> dict:
@@ -62,9 +114,11 @@ def configs_of(settings: dict) -> tuple:
     return _CONFIGS[key]
 
 
-def row_of(result) -> dict:
+def row_of(result, scene=None) -> dict:
     """The scalars of a SimulationResult (``SCALAR_FIELDS``, St for stokes) and ``ok``; for a
-    bounce also its scalars as ``bounce_<name>`` (``BOUNCE_FIELDS``), and ``ok`` is the bounce's."""
+    bounce also its scalars as ``bounce_<name>`` (``BOUNCE_FIELDS``), and ``ok`` is the bounce's.
+    With the physical ``scene`` of the run, also its values in SI units (``PHYSICAL_ROW``,
+    ``PHYSICAL_BOUNCE_ROW``) and its validity numbers (``VALIDITY_ROW``; NaN where not defined)."""
     from .._results import BOUNCE_FIELDS, SCALAR_FIELDS
 
     row = {("St" if name == "stokes" else name): getattr(result, name) for name in SCALAR_FIELDS}
@@ -72,6 +126,25 @@ def row_of(result) -> dict:
     if result.bounce is not None:
         row.update({f"bounce_{name}": getattr(result.bounce, name) for name in BOUNCE_FIELDS})
         row["ok"] = bool(result.ok and result.bounce.ok)
+    if scene is not None:
+        row.update(_physical_row(result, scene))
+    return row
+
+
+def _physical_row(result, scene) -> dict:
+    from .._scales import quasi_static_phi
+    from .._simulate import film_validity
+
+    units = {name: float(getattr(result.scales, name)) for name in ("time", "volume", "height", "pressure", "radius")}
+    row = {name: float(getattr(result, field)) * units[scale] for name, (field, scale, _) in PHYSICAL_ROW.items()}
+    if result.bounce is not None:
+        row.update({name: float(getattr(result.bounce, field)) * units[scale]
+                    for name, (field, scale, _) in PHYSICAL_BOUNCE_ROW.items()})
+    validity = film_validity(scene, result)
+    suction = validity["suction_over_ambient"]
+    row.update(pressure_over_ambient=validity["pressure_over_ambient"],
+               suction_over_ambient=float("nan") if suction is None else suction,
+               phi=float("nan") if scene.density is None else float(quasi_static_phi(scene)))
     return row
 
 
@@ -83,7 +156,8 @@ def solve_scene(spec: dict, settings: dict) -> dict:
         raise ValueError(f"scene kind={spec.get('kind')!r}: allowed are {', '.join(SCENE_KINDS)}") from None
     grid, config = configs_of(settings)
     start = time.perf_counter()
-    row = row_of(run(spec, grid, config))
+    scene = scene_of(spec) if "material" in spec else None
+    row = row_of(run(spec, grid, config), scene)
     row["wall_s"] = time.perf_counter() - start
     return row
 

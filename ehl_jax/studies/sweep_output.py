@@ -57,17 +57,22 @@ def write_sweep(result: SweepResult, out_dir, **extra) -> Path:
     return path
 
 
-def _draw(ax, rows: list[dict], field: str, label: str, floor: float | None = None) -> None:
-    """``field`` against n, one line per St, from table rows (keys n, St, status, ok, field);
-    failed scenes as crosses at y = 0, or at ``floor`` on a log axis (where zeros go too)."""
+LINE_LABELS = {"St": "St = {:g}", "V0": "V0 = {:g} m/s"}
+
+
+def _draw(ax, rows: list[dict], field: str, label: str, floor: float | None = None, line_key: str = "St") -> None:
+    """``field`` against n, one line per ``line_key`` (St, or V0 for a physical sweep), from
+    table rows (keys n, line_key, status, ok, field); failed scenes as crosses at y = 0, or at
+    ``floor`` on a log axis (where zeros go too)."""
     bottom = 0.0 if floor is None else floor
-    stokes_numbers = sorted({row["St"] for row in rows})
-    colors = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.85, len(stokes_numbers)))
-    for stokes, color in zip(stokes_numbers, colors):
-        scenes = sorted((r for r in rows if r["St"] == stokes), key=lambda r: r["n"])
+    line_values = sorted({row[line_key] for row in rows})
+    colors = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.85, len(line_values)))
+    for line_value, color in zip(line_values, colors):
+        scenes = sorted((r for r in rows if r[line_key] == line_value), key=lambda r: r["n"])
         good = [r for r in scenes if r["ok"]]
         value = (lambda r: r[field]) if floor is None else (lambda r: max(r[field], floor))  # noqa: E731
-        ax.plot([r["n"] for r in good], [value(r) for r in good], color=color, lw=1.2, label=f"St = {stokes:g}")
+        ax.plot([r["n"] for r in good], [value(r) for r in good], color=color, lw=1.2,
+                label=LINE_LABELS[line_key].format(line_value))
         for status, marker in STATUS_MARKERS.items():
             picked = [r for r in good if r["status"] == status]
             ax.plot([r["n"] for r in picked], [value(r) for r in picked], ls="none", marker=marker, color=color, ms=5)
@@ -84,16 +89,22 @@ def _draw(ax, rows: list[dict], field: str, label: str, floor: float | None = No
     ax.grid(True, alpha=0.3)
 
 
-def plot_sweep_rows(rows: list[dict], path, title: str, volume_floor: float | None = None) -> Path:
+def plot_sweep_rows(rows: list[dict], path, title: str, volume_floor: float | None = None,
+                    line_key: str = "St") -> Path:
     """Write the sweep figure (PNG) from table rows: bubble volume and dimple depth against n,
-    one line per St; circles rebound, squares contact, crosses failures (labelled with the
-    status). ``volume_floor``: draw the volume on a log axis, zeros at that floor."""
+    one line per St (``line_key="V0"``: per approach speed, in SI units: m^3 and m); circles
+    rebound, squares contact, crosses failures (labelled with the status). ``volume_floor``:
+    draw the volume on a log axis, zeros at that floor."""
     fig = Figure(figsize=(10.0, 4.2), layout="constrained")
     FigureCanvasAgg(fig)
     ax_v, ax_d = fig.subplots(1, 2)
     unit = "" if volume_floor is None else f"; {volume_floor:g}: none"
-    _draw(ax_v, rows, "bubble_volume", f"bubble volume (dimensionless{unit})", volume_floor)
-    _draw(ax_d, rows, "dimple_depth", "dimple depth h(0) - h_min (dimensionless)")
+    if line_key == "V0":
+        _draw(ax_v, rows, "bubble_volume_physical", f"bubble volume [m^3]{unit}", volume_floor, line_key)
+        _draw(ax_d, rows, "dimple_depth_physical", "dimple depth h(0) - h_min [m]", line_key=line_key)
+    else:
+        _draw(ax_v, rows, "bubble_volume", f"bubble volume (dimensionless{unit})", volume_floor)
+        _draw(ax_d, rows, "dimple_depth", "dimple depth h(0) - h_min (dimensionless)")
     ax_v.plot([], [], ls="none", marker="o", color="0.4", label="rebound")
     ax_v.plot([], [], ls="none", marker="s", color="0.4", label="contact")
     ax_v.plot([], [], ls="none", marker=FAILURE_MARKER, color="0.4", mew=2, label="failed")
