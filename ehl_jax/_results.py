@@ -125,6 +125,7 @@ class SimulationResult(eqx.Module):
     energy_error: float
     steps_accepted: int
     steps_rejected: int
+    neck_cells: int
     scales: Scales | None = None
     bubble_volume_physical: float | None = None
     observables: Observables | None = None
@@ -133,6 +134,34 @@ class SimulationResult(eqx.Module):
     @property
     def ok(self) -> bool:
         return self.status in ("rebound", "contact")
+
+    @property
+    def under_resolved(self) -> bool:
+        """The end state's neck (h < 2 h_min) spans fewer than ``NECK_CELLS_MIN`` cells
+        (docs/model.md section 16): h_min and the bubble are then not resolved."""
+        return self.neck_cells < NECK_CELLS_MIN
+
+    @property
+    def resolution_message(self) -> str:
+        """Why the run counts as under-resolved (empty when it does not)."""
+        if not self.under_resolved:
+            return ""
+        return (f"the neck (h < 2 h_min) spans {self.neck_cells} cell(s) of {len(self.r)}, fewer than "
+                f"{NECK_CELLS_MIN}: h_min and the bubble volume are not resolved"
+                + (" and the contact may be an artefact of the grid" if self.status == "contact" else ""))
+
+
+# fewest cells across the end-state neck (h < 2 h_min) of a resolved run (docs/model.md section
+# 16; benchmarks/neck_resolution.py: with 9 or fewer cells h_min was 18-98 % off the 400-cell
+# run, with 13-17 cells 4-8 %, with 25 or more at most 5.2 %)
+NECK_CELLS_MIN = 12
+
+
+def neck_cells(gap: np.ndarray) -> int:
+    """Cells of the end state whose gap is below twice its minimum (the neck, or the contact
+    front of a run that ended in contact)."""
+    gap = np.asarray(gap)
+    return int(np.sum(gap <= 2.0 * np.min(gap)))
 
 
 # observables that a failed run does not have (NaN with the status's message)
@@ -243,6 +272,7 @@ def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation
         energy_error=energy_error,
         steps_accepted=int(trajectory.steps_accepted),
         steps_rejected=int(trajectory.steps_rejected),
+        neck_cells=neck_cells(values["h"]),
         scales=scales,
         bubble_volume_physical=physical if ok else None,
         observables=obs,

@@ -1,6 +1,9 @@
 """ehl_jax._resolution: the automatic grid meets its accuracy at lower cost, and the dry
 shortcut answers only where the film changes the rebound time by less than asked."""
 
+import json
+
+import numpy as np
 import pytest
 
 import ehl_jax
@@ -50,3 +53,34 @@ def test_dry_shortcut_matches_dry_contact_and_the_film_bound(default_runs):
     with pytest.raises(ValueError, match="quantities"):
         uses_dry_shortcut(2.0, 1000.0, 0.01, ("pressure",))
     assert dry_impact(3.0, 1e4).max_force == pytest.approx(float(dry_contact.force(dry_contact.delta_max(3.0), 3.0)))
+
+
+def test_neck_cells_counts_the_cells_below_twice_the_minimum_gap():
+    from ehl_jax._results import neck_cells
+
+    assert neck_cells(np.array([3.0, 1.0, 1.5, 2.0, 2.5])) == 3  # 1, 1.5 and 2 are <= 2 * 1
+    assert neck_cells(np.full(7, 0.4)) == 7
+
+
+def test_an_under_resolved_neck_is_flagged_and_a_resolved_one_is_not():
+    """n = 2, St = 1e5 on 32 cells ends in contact with its neck in one cell (on 400 cells the same
+    scene rebounds, benchmarks/neck_resolution.py): flagged. St = 100 on 32 cells is resolved
+    (its neck is wide at low St)."""
+    coarse = ehl_jax.simulate_dimensionless(2.0, 1e5, grid=ehl_jax.GridConfig(n_cells=32))
+    assert coarse.under_resolved and coarse.neck_cells < 3
+    assert "not resolved" in coarse.resolution_message
+    fine = ehl_jax.simulate_dimensionless(2.0, 100.0, grid=ehl_jax.GridConfig(n_cells=32))
+    assert fine.status == "rebound" and not fine.under_resolved and fine.resolution_message == ""
+    assert fine.neck_cells == int(np.sum(fine.h <= 2 * fine.h.min()))
+
+
+def test_cli_warns_of_an_under_resolved_run_and_of_a_grid_below_the_accuracy(tmp_path, capsys):
+    from ehl_jax.cli import main
+
+    assert main(["simulate", "--n", "2", "--stokes", "1e5", "--grid", "32", "--accuracy", "0.01", "--no-cache",
+                 "--out", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err
+    assert "warning: --grid 32 is coarser than --accuracy 0.01 asks" in err and "cells (docs/model.md" in err
+    assert "warning: the neck (h < 2 h_min) spans" in err and "--grid 64 or more" in err
+    data = json.loads((tmp_path / "a" / "result.json").read_text())
+    assert data["under_resolved"] is True and data["neck_cells"] < 3

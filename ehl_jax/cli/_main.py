@@ -67,6 +67,7 @@ DIMENSIONLESS_FIELDS = ("n", "stokes")
 PHI_LIMIT = 0.1
 
 DEFAULT_STOKES = 1000.0
+DEFAULT_GRID = 200
 DEFAULT_OUT = "runs/simulate"
 # (flag, attribute of the parsed namespace, Scene field)
 PHYSICAL_FLAGS = (
@@ -149,7 +150,7 @@ def _add_point(p) -> None:
 def _add_numerics(p):
     """--grid, --uniform, --solver, --rtol, --atol; returns the group for more options."""
     num = p.add_argument_group("numerics")
-    num.add_argument("--grid", type=int, default=200, metavar="N", help="number of cells (default 200)")
+    num.add_argument("--grid", type=int, default=None, metavar="N", help=f"number of cells (default {DEFAULT_GRID})")
     num.add_argument("--uniform", action="store_true", help="uniform grid (default: clustered at the rim)")
     num.add_argument(
         "--solver", default="kvaerno5", choices=tuple(SOLVER_NAMES), help="diffrax solver (default kvaerno5)"
@@ -170,7 +171,11 @@ def _add_simulate(sub) -> None:
         ),
     )
     _add_point(p)
-    _add_numerics(p)
+    num = _add_numerics(p)
+    num.add_argument("--accuracy", type=float, default=None, metavar="A",
+                     help="relative accuracy of the bubble volume (e.g. 0.01): grid and tolerances from the "
+                          "automatic-resolution rule (docs/model.md section 16) unless --grid/--rtol/--atol say "
+                          "otherwise; with --grid, a warning when the grid is coarser than the rule asks")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output folder (default {DEFAULT_OUT})")
     _add_cache_flag(p)
     p.set_defaults(func=_cmd_simulate)
@@ -474,6 +479,7 @@ def _configs(args, *, scenes: int = 1, parameters: int = 0):
     import ehl_jax
     from ehl_jax._checks import check_config, check_count, check_memory
 
+    args.grid = DEFAULT_GRID if args.grid is None else args.grid
     check_count("--grid", args.grid, minimum=16)  # not only argparse's int: "--grid=--" gives []
     check_memory(args.grid, scenes=scenes, parameters=parameters, name="--grid")
     grid = ehl_jax.GridConfig(n_cells=args.grid, clustered=not args.uniform)
@@ -528,8 +534,8 @@ def _cmd_simulate(args) -> int:
     from ehl_jax.io import atomic_dir, config_to_dict, plot_summary, versions, write_result
 
     scene = _scene(args)
-    grid, config = _configs(args)
-    out = _out(args)
+    explicit_grid = args.grid is not None
+    args.grid = DEFAULT_GRID if args.grid is None else args.grid
     if scene is None:
         n = _exponent(args)
         stokes = check_positive("stokes", DEFAULT_STOKES if args.stokes is None else args.stokes)
@@ -538,6 +544,10 @@ def _cmd_simulate(args) -> int:
         n = float(scene.n)
         stokes = float(ehl_jax.scales(scene).stokes)
         phi = float(ehl_jax.quasi_static_phi(scene)) if scene.density is not None else None
+    if args.accuracy is not None:
+        _resolve_accuracy(args, n, stokes, explicit_grid)
+    grid, config = _configs(args)
+    out = _out(args)
     print(
         f"compiling and running n={n:g}, St={stokes:.6g}, N={grid.n_cells} (first run compiles, ~5-10 s)",
         flush=True,
@@ -553,6 +563,33 @@ def _cmd_simulate(args) -> int:
         plot_summary(result, tmp / "summary.png")
     print(f"wrote {out / 'result.json'}, result.npz, summary.png")
     return 0 if result.ok else 1
+
+
+def _resolve_accuracy(args, n, stokes, explicit_grid: bool) -> None:
+    """--accuracy: the grid and tolerances of ``ehl_jax.auto_resolution`` where --grid, --rtol,
+    --atol are not given; a warning line when an explicit --grid is coarser than it asks."""
+    from ehl_jax._resolution import auto_resolution
+
+    try:
+        grid, config = auto_resolution(min(max(n, 1.0), 16.0), stokes, args.accuracy)
+    except ValueError as exc:
+        raise ValueError(f"--accuracy: {exc}") from None
+    if explicit_grid and args.grid < grid.n_cells:
+        print(f"warning: --grid {args.grid} is coarser than --accuracy {args.accuracy:g} asks at n = {n:g}, "
+              f"St = {stokes:.4g}: about {grid.n_cells} cells (docs/model.md section 16)", file=sys.stderr)
+    if not explicit_grid:
+        args.grid = grid.n_cells
+    for name in ("rtol", "atol"):
+        if getattr(args, name) is None:
+            setattr(args, name, getattr(config, name))
+
+
+def _resolution_warning(result) -> None:
+    """A 'warning:' line on stderr when the run's neck is under-resolved (result.neck_cells)."""
+    if result.under_resolved:
+        cells = len(result.r)
+        print(f"warning: {result.resolution_message}; rerun with more cells (--grid {2 * cells} or more, or "
+              "--accuracy)", file=sys.stderr)
 
 
 def _run_scene(scene, n, stokes, grid, config, **stops):
@@ -572,6 +609,7 @@ def _run_scene(scene, n, stokes, grid, config, **stops):
     sys.stdout.flush()
     for warning in caught:
         print(f"warning: {warning.message}", file=sys.stderr)
+    _resolution_warning(result)
     print(f"done in {wall_s:.2f} s")
     return result, wall_s
 

@@ -112,6 +112,10 @@ class SweepStore:
         self.second_values = second_values
         self._variables = _VARIABLES[second]
         group = zarr.open_group(str(path), mode="r+", zarr_format=2)
+        missing = [name for name in self._variables if name not in group]
+        if missing:
+            raise ValueError(f"store={str(path)!r}: written by another version of ehl_jax (no {', '.join(missing[:3])}"
+                             f"{', ...' if len(missing) > 3 else ''}); give another output folder or delete it")
         self._arrays = {name: group[name] for name in self._variables}
 
     @property

@@ -141,6 +141,9 @@ def result_to_dict(result: SimulationResult, **extra) -> dict:
     out = {name: getattr(result, name) for name in SCALAR_FIELDS}
     out["ok"] = result.ok
     out["grid_n"] = int(np.asarray(result.r).size)
+    out["under_resolved"] = result.under_resolved
+    if result.under_resolved:
+        out["resolution_message"] = result.resolution_message
     if result.scales is not None:
         out["scales"] = scales_to_dict(result.scales)
         out["bubble_volume_physical"] = result.bubble_volume_physical
