@@ -91,7 +91,9 @@ __all__ = [
     "traced_config",
     "uniform_grid",
     "value_and_grad",
+    "value_and_grad_many",
     "value_and_grad_dimensionless",
+    "scene_model",
     "vector_field",
 ]
 
@@ -117,6 +119,8 @@ _LAZY = {
     "DimensionlessScene": ("_gradients", "DimensionlessScene"),
     "GradientResult": ("_gradients", "GradientResult"),
     "value_and_grad": ("_gradients", "value_and_grad"),
+    "value_and_grad_many": ("_gradients", "value_and_grad_many"),
+    "scene_model": ("_gradients", "scene_model"),
     "value_and_grad_dimensionless": ("_gradients", "value_and_grad_dimensionless"),
     "RadialGrid": ("_grid", "RadialGrid"),
     "clustered_grid": ("_grid", "clustered_grid"),
@@ -203,7 +207,9 @@ if TYPE_CHECKING:
         DimensionlessScene,
         GradientResult,
         value_and_grad,
+        value_and_grad_many,
         value_and_grad_dimensionless,
+        scene_model,
     )
     from ._grid import RadialGrid, clustered_grid, uniform_grid  # noqa: E402
     from ._kernel import ElasticKernel, elastic_kernel  # noqa: E402

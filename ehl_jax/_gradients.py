@@ -40,7 +40,7 @@ from ._solve import SolverConfig, solve, traced_config
 from ._status import BOUNCE_SUCCESSES, Status
 
 __all__ = ["DimensionlessScene", "GradientResult", "OBJECTIVES", "BOUNCE_OBJECTIVES", "bounce_for", "SCENE_FIELDS", "DIMENSIONLESS_FIELDS",
-           "value_and_grad", "value_and_grad_dimensionless", "gradient_config", "objective_function", "parameter_path",
+           "value_and_grad", "value_and_grad_many", "value_and_grad_dimensionless", "gradient_config", "objective_function", "parameter_path",
            "objective_value", "contact_threshold_of"]
 
 SCENE_FIELDS = ("n", "k", "approach_speed", "mass", "e_star", "viscosity")
@@ -295,6 +295,76 @@ def value_and_grad(
     _check_inputs(scene, wrt, config, grid, model)
     model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
     return _differentiable(objective, scene, wrt, model, config, smoothing, threshold, bounce)
+
+
+class _Stacked(eqx.Module):
+    """Observables -> the vector of several objectives (one solve, one differentiation)."""
+
+    readers: tuple
+
+    def __call__(self, out):
+        return jnp.stack([jnp.asarray(read(out), jnp.float64) for read in self.readers])
+
+
+def _jacobian(fn, params: dict, forward: bool):
+    """(values, jacobian, status) of fn(params) -> (vector, status): forward mode pushes the
+    parameter tangents once for every output; reverse mode pulls back once per output."""
+    def with_value(p):
+        value, status = fn(p)
+        return value, (value, status)
+
+    jac = jax.jacfwd if forward else jax.jacrev
+    grads, (value, status) = jac(with_value, has_aux=True)(params)
+    return value, grads, status
+
+
+@eqx.filter_jit
+def _values_and_grads(objective, params, paths, scene, model, config, smoothing, threshold):
+    names = tuple(paths)
+
+    def fn(p):
+        replaced = eqx.tree_at(lambda s: [_get(s, paths[name]) for name in names], scene, [p[name] for name in names])
+        return _evaluate(objective, replaced, model, config, smoothing, threshold)
+
+    return _jacobian(fn, params, _forward(config))
+
+
+def value_and_grad_many(
+    objectives: Sequence,
+    scene,
+    wrt: str | Sequence[str] = ("n", "k", "approach_speed"),
+    *,
+    config: SolverConfig | None = None,
+    grid: GridConfig | None = None,
+    model: Discretisation | None = None,
+    smoothing: Smoothing = Smoothing(),
+    contact_threshold: float | None = None,
+    roughness: float | None = None,
+) -> tuple[GradientResult, ...]:
+    """``value_and_grad`` of several objectives of one run, one ``GradientResult`` each.
+
+    The objectives (OBJECTIVES names or callables, as in ``value_and_grad``) are read from the
+    same solve and differentiated together: in forward mode the tangents of ``wrt`` are pushed
+    through the solve once for all of them, so a design objective and its constraints cost one
+    gradient. Not for the bounce objectives (use ``value_and_grad``).
+    """
+    objectives = tuple(objectives)
+    if not objectives:
+        raise ValueError("objectives=(): name at least one objective")
+    bounce = [o for o in objectives if isinstance(o, str) and o in BOUNCE_OBJECTIVES]
+    if bounce:
+        raise ValueError(f"objectives: {bounce[0]!r} runs past rebound; use value_and_grad for the bounce objectives")
+    contact_threshold = contact_threshold_of(scene, contact_threshold, roughness)
+    _check_inputs(scene, wrt, config, grid, model)
+    model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
+    names, paths = _check_wrt(scene, wrt)
+    scene = _as_arrays(scene)
+    params = {name: _get(scene, path) for name, path in zip(names, paths)}
+    stacked = _Stacked(tuple(objective_function(o) for o in objectives))
+    values, grads, status = _values_and_grads(stacked, params, dict(zip(names, paths)), scene, model,
+                                              gradient_config(config), smoothing, threshold)
+    values = np.asarray(values)
+    return tuple(_package(values[i], {name: grads[name][i] for name in names}, status) for i in range(len(objectives)))
 
 
 def _check_inputs(scene, wrt, config, grid, model) -> None:

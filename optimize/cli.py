@@ -12,7 +12,8 @@ V0 = 0.05 m/s), starting at n = 2 under the normalisation through z = R/10 at r 
 Flags on the command line override the config file.
 
 Exit codes: 0 the run finished (converged or out of iterations), 1 it stopped because every
-trial step failed, 2 bad input or a run folder that cannot be written (``error: <message>`` on
+trial step failed or a constraint cannot be met (infeasible, found after compute: the message
+names the constraint and the best value reached), 2 bad input or a run folder that cannot be written (``error: <message>`` on
 stderr, one line; every input is checked before any compute).
 """
 
@@ -39,6 +40,7 @@ DEFAULTS = dict(radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscos
 
 DEFAULT_OUT = "runs/optimize"
 FAMILIES = ("power-law", "two-power")
+HOLDS = ("point", "footprint", "volume")  # optimize.problem.HOLDS
 
 
 class _UsageError(Exception):
@@ -68,8 +70,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--family", choices=FAMILIES, default="power-law",
                    help="power-law: r^n/(2k); two-power: a1 r^n1 + a2 r^n2 through the normalisation point, "
                         "variables n1, n2 and the share s of r^n1 (default power-law)")
+    p.add_argument("--profile", default=None, metavar="KIND",
+                   help="power-law, two-power or bernstein:P (P >= 2 Bernstein weights on the apex parabola of "
+                        "radius R, free form; overrides --family)")
     p.add_argument("--start", default=None, metavar="N1,N2,S",
-                   help="initial (n1, n2, s) of the two-power family (default n-min, 4, 0.5)")
+                   help="initial (n1, n2, s) of the two-power family (default n-min, 4, 0.5); for bernstein:P one "
+                        "weight or P weights (default -1)")
+    p.add_argument("--r-max", type=float, default=2e-3, help="bernstein: radius [m] where the bumps end (default 2e-3)")
+    p.add_argument("--bump-height", type=float, default=5e-5, help="bernstein: height scale h [m] of the bumps (default 5e-5)")
+    p.add_argument("--hold", default="point", choices=HOLDS,
+                   help="held quantity: point (the normalisation point, by reparametrisation; bernstein: f(R/sqrt 5) "
+                        "by an equality), footprint (the dry footprint radius at the peak load) or volume (the tip "
+                        "volume), both by an equality constraint at the start value (default point)")
+    p.add_argument("--constraint", action="append", default=None, metavar="NAME<=LEVEL",
+                   help="a constraint on a design observable in SI units, repeatable: p_peak [Pa], bubble_volume "
+                        "[m^3], contact_area [m^2], footprint_radius [m], tip_volume [m^3]; <= or >=")
+    p.add_argument("--roughness", type=float, default=None,
+                   help="roughness [m]: the contact area counts where the end gap is below it (the contact threshold)")
     p.add_argument("--n-min", type=float, default=None,
                    help="lower bound of n; for two-power the tip-sharpness bound on n1 (default 1; two-power 1.5)")
     p.add_argument("--n-max", type=float, default=16.0, help="upper bound of n (default 16)")
@@ -89,7 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
     loop.add_argument("--lr", type=float, default=None, help="learning rate (default 0.1 adam, 0.5 lbfgs)")
     loop.add_argument("--steps", type=int, default=40, help="maximum iterations (default 40)")
     loop.add_argument("--ftol", type=float, default=1e-5, help="objective change tolerance (default 1e-5)")
-    loop.add_argument("--gtol", type=float, default=1e-4, help="gradient norm tolerance (default 1e-4)")
+    loop.add_argument("--gtol", type=float, default=1e-3,
+                      help="KKT stationarity tolerance, relative projected gradient (default 1e-3)")
+    loop.add_argument("--ctol", type=float, default=5e-3, help="relative violation and complementarity tolerance (default 5e-3)")
+    loop.add_argument("--inner-steps", type=int, default=15, help="iterations per multiplier update (default 15)")
     loop.add_argument("--max-retries", type=int, default=4, help="step halvings after a failed run (default 4)")
     loop.add_argument("--grid", type=int, default=100, metavar="N", help="cells (default 100)")
     loop.add_argument("--uniform", action="store_true", help="uniform grid (default clustered)")
@@ -168,12 +188,55 @@ def _start(text):
     return values
 
 
+def _profile_kind(args) -> tuple[str, int | None]:
+    """(family, P) of --profile (or --family)."""
+    text = args.family if args.profile is None else str(args.profile)
+    if text.startswith("bernstein"):
+        _, _, count = text.partition(":")
+        try:
+            weights = int(count)
+        except ValueError:
+            raise ValueError(f"--profile {text}: expected bernstein:P with an integer P >= 2") from None
+        if weights < 2:
+            raise ValueError(f"--profile {text}: P = {weights}; need P >= 2 weights")
+        return "bernstein", weights
+    if text not in FAMILIES:
+        raise ValueError(f"--profile {text}: allowed are power-law, two-power, bernstein:P")
+    return text, None
+
+
+def _weights_start(text):
+    try:
+        values = tuple(float(v) for v in str(text).split(","))
+    except ValueError:
+        raise ValueError(f"--start {text}: expected one weight or P weights (numbers)") from None
+    bad = [v for v in values if not math.isfinite(v)]
+    if bad:
+        raise ValueError(f"--start {text}: weight {bad[0]!r} is not a finite number (the start profile would be NaN)")
+    return values
+
+
 def _design(args, radius):
+    from .bernstein import BernsteinDesign
     from .design import PowerLawDesign
     from .family import TwoPowerDesign
 
     vary = tuple(v.strip() for v in str(args.vary).split(",") if v.strip())
-    if args.family == "power-law":
+    family, weights = _profile_kind(args)
+    if family == "bernstein":
+        if radius is None:
+            raise ValueError("--normalise none: bernstein:P needs the apex radius R; give R=...")
+        start = (-1.0,) if args.start is None else _weights_start(args.start)
+        if len(start) not in (1, weights):
+            raise ValueError(f"--start {args.start}: {len(start)} weights; give one or P = {weights}")
+        for flag, value in (("--r-max", args.r_max), ("--bump-height", args.bump_height)):
+            _positive(flag, value)
+        return BernsteinDesign(n_weights=weights, radius=radius, r_max=float(args.r_max), height=float(args.bump_height),
+                               start=start)
+    if family == "power-law":
+        if args.hold != "point" and radius is not None:
+            n_min = 1.0 if args.n_min is None else float(args.n_min)
+            return PowerLawDesign(vary=tuple(dict.fromkeys(vary + ("k",))), normalise=None, n_bounds=(n_min, float(args.n_max)))
         if args.start is not None:
             raise ValueError("--start: only with --family two-power (use --n for the power law)")
         n_min = 1.0 if args.n_min is None else float(args.n_min)
@@ -182,9 +245,11 @@ def _design(args, radius):
         raise ValueError("--normalise none: the two-power family is defined through the normalisation point; give R=...")
     if vary != ("n",):
         raise ValueError(f"--vary {args.vary}: not with --family two-power (its variables are n1, n2, s)")
+    if args.hold != "point":
+        raise ValueError(f"--hold {args.hold}: the two-power family holds the normalisation point; use --hold point")
     n_min = 1.5 if args.n_min is None else float(args.n_min)
     start = None if args.start is None else _start(args.start)
-    if start is not None and not (n_min <= start[0] < start[1] <= args.n_max and 0.0 <= start[2] <= 1.0):
+    if start is not None and not (n_min <= start[0] <= start[1] <= args.n_max and 0.0 <= start[2] <= 1.0):
         raise ValueError(f"--start {args.start}: need n-min <= n1 < n2 <= n-max and 0 <= s <= 1")
     return TwoPowerDesign(radius=radius, n_min=n_min, n_max=float(args.n_max), start=start)
 
@@ -203,6 +268,12 @@ def _scene(args, radius):
         return soft_scene(args.c_over_v, e_star=args.e_star, **common)
     speed = DEFAULTS["approach_speed"] if args.V is None else args.V
     scene = default_scene(approach_speed=speed, mass=args.mass, e_star=args.e_star, **common)
+    if radius is not None and args.hold != "point" and _profile_kind(args)[0] == "power-law":
+        from .design import normalised_k
+
+        return ehl_jax.Scene(n=scene.n, k=float(normalised_k(args.n, radius)), approach_speed=scene.approach_speed,
+                             mass=scene.mass, e_star=scene.e_star, viscosity=scene.viscosity, density=scene.density,
+                             poisson=scene.poisson)
     if radius is None:
         k = args.k if args.k is not None else DEFAULTS["radius"] ** (args.n - 1.0)
         scene = ehl_jax.Scene(n=scene.n, k=k, approach_speed=scene.approach_speed, mass=scene.mass, e_star=scene.e_star,
@@ -224,8 +295,17 @@ def _check_loop(args) -> None:
     check_in_range("--n-max", args.n_max, *N_RANGE, closed=(True, True))
     if args.n_min is not None:
         check_in_range("--n-min", args.n_min, N_RANGE[0], float(args.n_max), closed=(True, False))
-    for flag, attr in (("--w-bubble", "w_bubble"), ("--w-area", "w_area"), ("--ftol", "ftol"), ("--gtol", "gtol")):
+    for flag, attr in (("--w-bubble", "w_bubble"), ("--w-area", "w_area")):
         check_nonnegative(flag, getattr(args, attr))
+    for flag, attr in (("--ftol", "ftol"), ("--gtol", "gtol"), ("--ctol", "ctol")):
+        check_positive(flag, getattr(args, attr))
+    check_count("--inner-steps", args.inner_steps, minimum=1)
+    if args.hold not in HOLDS:
+        raise ValueError(f"--hold={args.hold!r}: allowed are {', '.join(HOLDS)}")
+    if args.roughness is not None:
+        check_positive("--roughness", args.roughness, "m")
+        if args.contact_threshold is not None:
+            raise ValueError("--roughness and --contact-threshold: give one (the roughness is the threshold in metres)")
     if args.objective == "combined" and float(args.w_bubble) == 0 and float(args.w_area) == 0:
         raise ValueError("--w-bubble 0 and --w-area 0: the combined objective needs a weight > 0")
     if args.lr is not None:
@@ -242,23 +322,27 @@ def _setup(args):
     from .loop import numerics
     from .objectives import from_name
 
+    from .problem import parse_constraint
+
     _check_loop(args)
     check_writable_dir(args.out, "--out")
+    constraints = tuple(parse_constraint(text) for text in (args.constraint or ()))
     radius = _normalise(args.normalise)
     design = _design(args, radius)
     for name in ("eta", "V", "density", "mass", "e_star", "k", "contact_threshold"):
         _positive(f"--{name.replace('_', '-')}", getattr(args, name))
     check_in_range("--poisson", args.poisson, -1.0, 0.5, closed=(False, True))
-    lo, hi = design.n_bounds
+    lo, hi = getattr(design, "n_bounds", (1.0, 16.0))
     check_in_range("--n", args.n, 1.0, 16.0, closed=(True, True))
-    if args.family == "power-law" and not lo <= args.n <= hi:
+    if _profile_kind(args)[0] == "power-law" and not lo <= args.n <= hi:
         raise ValueError(f"--n {args.n}: the initial exponent must lie in [{lo:g}, {hi:g}]")
     scene = _scene(args, radius)
-    objective = from_name(args.objective, args.w_bubble, args.w_area, contact_threshold=args.contact_threshold)
-    check_memory(args.grid, parameters=len(design.wrt()), name="--grid")
+    threshold = args.roughness if args.roughness is not None else args.contact_threshold
+    objective = from_name(args.objective, args.w_bubble, args.w_area, contact_threshold=threshold)
+    check_memory(args.grid, parameters=len(design.names), name="--grid")
     grid, config = numerics(args.grid, not args.uniform, args.rtol, args.atol)
     check_config(config)
-    return design, objective, scene, grid, config
+    return design, objective, scene, grid, config, constraints
 
 
 def _describe(scene) -> str:
@@ -317,26 +401,34 @@ def main(argv=None) -> int:
                 history = resume(args.out, steps=check_count("--steps", args.steps, minimum=0),
                                  plots=not args.no_plots)
             else:
-                design, objective, scene, grid, config = _setup(args)
+                design, objective, scene, grid, config, constraints = _setup(args)
                 print(_describe(scene))
-                if args.family == "two-power":
+                if _profile_kind(args)[0] == "two-power":
                     start = design.to_physical(design.initial(scene), scene)
                     print(f"family: two-power through the normalisation point, n1 >= {design.n_min:g}; "
                           f"start {_shape({k: float(v) for k, v in start.items()})}")
-                print(f"objective: {objective.name} (minimised); vary {', '.join(design.names)}; "
+                names = design.names if len(design.names) <= 4 else (f"{design.names[0]}..{design.names[-1]}",)
+                print(f"objective: {objective.name} (minimised); vary {', '.join(names)}; hold {args.hold}; "
+                      f"constraints: {', '.join(c.label for c in constraints) or 'none'}; "
                       f"{args.optimizer}, {args.steps} steps; grid {grid.n_cells} cells; out {args.out}")
-                history = run(design, objective, scene, args.optimizer, learning_rate=args.lr, steps=args.steps,
-                              ftol=args.ftol, gtol=args.gtol, max_retries=args.max_retries, grid=grid, config=config,
+                history = run(design, objective, scene, args.optimizer, constraints=constraints, hold=args.hold,
+                              learning_rate=args.lr, steps=args.steps, inner_steps=args.inner_steps, ftol=args.ftol,
+                              gtol=args.gtol, ctol=args.ctol, max_retries=args.max_retries, grid=grid, config=config,
                               out=args.out, plots=not args.no_plots)
     except (ValueError, OSError) as exc:  # OSError: the run folder could not be written
         print(f"error: {exc}", file=sys.stderr)
         return 2
     first, best = history.iterates[0], history.best
-    print(f"initial: J={first['objective']:.6g} {_shape(first['params'])}; best: J={best['objective']:.6g} "
-          f"{_shape(best['params'])} (iteration {best['iteration']}); {len(history.iterates) - 1} iterations; "
+    describe = history.problem.design.describe
+    print(f"initial: J={first['objective']:.6g} {describe(first['params'])}; best: J={best['objective']:.6g} "
+          f"{describe(best['params'])} (iteration {best['iteration']}); {len(history.iterates) - 1} iterations; "
           f"wall {time.perf_counter() - started:.1f} s")
-    print(f"wrote {history.out}/config.json, history.json, best.json" + ("" if args.no_plots else ", convergence.png, profiles.png"))
-    return 1 if history.stop_reason.startswith("step_failed") else 0
+    print(f"stop: {history.stop_reason}")
+    print(f"wrote {history.out}/config.json, history.json, best.json, summary.json"
+          + ("" if args.no_plots else ", convergence.png, profiles.png"))
+    if history.infeasible:
+        print(f"error: {history.stop_reason}", file=sys.stderr)
+    return 1 if history.stop_reason.startswith(("step_failed", "infeasible")) else 0
 
 
 def run() -> None:

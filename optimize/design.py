@@ -1,17 +1,20 @@
-"""Design spaces: the map from unconstrained optimiser variables to a tip profile.
+"""Design spaces: the map from the optimiser's design vector x to a tip profile, with true bounds.
 
 ``PowerLawDesign`` is f(r) = r^n / (2k) (SI: k in m^(n-1)) with the approach speed V0 as a
-third possible design variable. Each of n, k, V0 is free or fixed; the bounds are kept by
-reparameterisation, so that any unconstrained vector theta maps to an admissible design:
+third possible design variable. Each of n, k, V0 is free or fixed. The design vector holds
 
-    n  = n_lo + (n_hi - n_lo) sigmoid(z_n)       (default [1, 16], the simulator's range)
-    k  = exp(z_k),   V0 = exp(z_V)
+    x = (n, ln k, ln V0)        (the free ones, in this order)
+
+and the box lo <= x <= hi is kept by projection in the loop (optax.projections.projection_box):
+n in ``n_bounds`` (default [1, 16], the simulator's range); ln k and ln V0 unbounded. A bound
+reached is a bound, with its multiplier in the KKT record (loop.py), not a flattened gradient.
 
 With ``normalise=R`` (the paper's normalisation, docs/model.md section 7) every profile passes
-through z = R/10 at r = R/sqrt(5): k(n) = 5^(1 - n/2) R^(n-1), so k follows n and is not free.
+through z = R/10 at r = R/sqrt(5): k(n) = 5^(1 - n/2) R^(n-1), so k follows n and is not free
+(the held point as a reparametrisation).
 
-The map theta -> (n, k, approach_speed) is a small jax function; the loop differentiates it
-with jax.vjp and chains it with the simulator's gradient in (n, k, approach_speed).
+The map x -> (n, k, approach_speed) is a small jax function; the loop differentiates it with
+jax.vjp and chains it with the simulator's gradient in (n, k, approach_speed).
 """
 
 from __future__ import annotations
@@ -22,16 +25,15 @@ import math
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ehl_jax import normalised_k
 
-__all__ = ["AbstractDesign", "PowerLawDesign", "normalised_k", "PHYSICAL_NAMES"]
+__all__ = ["AbstractDesign", "PowerLawDesign", "normalised_k", "PHYSICAL_NAMES", "design_from_dict"]
 
 # names of the physical design values, as the Scene and ehl_jax.value_and_grad spell them
 PHYSICAL_NAMES = ("n", "k", "approach_speed")
 _ALIASES = {"V0": "approach_speed", "V": "approach_speed", "approach_speed": "approach_speed", "n": "n", "k": "k"}
-# keep the initial point this far inside the n bounds (the sigmoid reaches them only at infinity)
-_BOUND_MARGIN = 1e-6
 
 
 def _canonical(name: str) -> str:
@@ -42,37 +44,55 @@ def _canonical(name: str) -> str:
 
 
 class AbstractDesign(eqx.Module):
-    """A design space: unconstrained optimiser variables theta (a dict of arrays) <-> a scene.
+    """A design space: a design vector x (1-D, float64) with box bounds <-> a scene.
 
-    ``names``: the free physical names; ``initial(scene)``: theta of a scene; ``to_physical``:
-    theta -> physical values (jax, differentiable); ``scene(theta, scene)``: the scene of a
-    design; ``wrt()``: the parameters whose simulator gradient the chain rule needs;
-    ``chain``: d J / d theta from d J / d(physical); ``at_bound``: a note when a bound is active;
-    ``profile``: f(r) [m] of a physical design; ``to_dict``/``from_dict``: its settings.
+    ``names``: the components of x; ``bounds()``: (lo, hi) arrays (+-inf where unbounded);
+    ``initial(scene)``: x of a scene; ``to_physical(x, scene)``: the physical values (jax,
+    differentiable); ``physical_scene(physical, scene)``: the scene of a design; ``wrt()``: the
+    parameters whose simulator gradient the chain rule needs; ``chain``: dJ/dx from
+    dJ/d(physical); ``profile``: f(r) [m] of a physical design; ``to_dict``/``from_dict``.
     """
 
     @abc.abstractmethod
-    def to_physical(self, theta: dict, scene) -> dict: ...
+    def to_physical(self, x, scene) -> dict: ...
 
     @abc.abstractmethod
-    def initial(self, scene) -> dict: ...
+    def initial(self, scene) -> np.ndarray: ...
+
+    @abc.abstractmethod
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]: ...
 
     @abc.abstractmethod
     def physical_scene(self, physical: dict, scene):
         """The scene (material and V0 of ``scene``) of the physical design values."""
 
-    def scene(self, theta: dict, scene):
-        """The scene of theta (python floats)."""
-        return self.physical_scene({k: float(v) for k, v in self.to_physical(theta, scene).items()}, scene)
+    def scene(self, x, scene):
+        """The scene of the design vector x."""
+        return self.physical_scene(self.floats(x, scene), scene)
+
+    def floats(self, x, scene) -> dict:
+        """The physical values of x as Python floats (lists for array values)."""
+        out = {}
+        for key, value in self.to_physical(jnp.asarray(x, jnp.float64), scene).items():
+            value = np.asarray(value, dtype=np.float64)
+            out[key] = float(value) if value.ndim == 0 else value.tolist()
+        return out
 
     @abc.abstractmethod
     def wrt(self) -> tuple[str, ...]: ...
 
-    @abc.abstractmethod
-    def chain(self, theta: dict, scene, physical_grad: dict) -> dict: ...
+    def chain(self, x, scene, physical_grad: dict) -> np.ndarray:
+        """dJ/dx from dJ/d(physical values of ``wrt``), through jax.vjp of ``to_physical``."""
+        names = self.wrt()
+        _, vjp = jax.vjp(lambda t: {k: v for k, v in self.to_physical(t, scene).items() if k in names},
+                         jnp.asarray(x, jnp.float64))
+        cot = {k: jnp.asarray(physical_grad.get(k, 0.0), jnp.float64) for k in names}
+        (grad,) = vjp(cot)
+        return np.asarray(grad, dtype=np.float64)
 
-    @abc.abstractmethod
-    def at_bound(self, params: dict) -> str: ...
+    def describe(self, physical: dict) -> str:
+        """A short text of the design (the log line)."""
+        return " ".join(f"{k}={physical[k]:.5g}" for k in self.names if k in physical and isinstance(physical[k], float))
 
     @abc.abstractmethod
     def profile(self, physical: dict, r): ...
@@ -90,7 +110,11 @@ def design_from_dict(data: dict) -> AbstractDesign:
         from .family import TwoPowerDesign  # noqa: PLC0415 (family imports this module)
 
         return TwoPowerDesign.from_dict(data)
-    raise ValueError(f"design family={family!r}: allowed are power_law, two_power")
+    if family == "bernstein":
+        from .bernstein import BernsteinDesign  # noqa: PLC0415
+
+        return BernsteinDesign.from_dict(data)
+    raise ValueError(f"design family={family!r}: allowed are power_law, two_power, bernstein")
 
 
 class PowerLawDesign(AbstractDesign):
@@ -98,12 +122,14 @@ class PowerLawDesign(AbstractDesign):
 
     vary: names among "n", "k", "V0" (alias "approach_speed"). normalise: a radius R [m]; k
     then follows n (k(n) = 5^(1 - n/2) R^(n-1)) and may not be varied. n_bounds: (lo, hi) inside
-    [1, 16]. Initial values come from the scene handed to ``initial``.
+    [1, 16]. The design vector is (n, ln k, ln V0) of the free ones; initial values from the scene.
     """
 
     vary: tuple[str, ...] = eqx.field(static=True, default=("n",))
     normalise: float | None = eqx.field(static=True, default=None)
     n_bounds: tuple[float, float] = eqx.field(static=True, default=(1.0, 16.0))
+    # the held point is the normalisation (k follows n), or without it the fixed k
+    holds_point = True
 
     def __check_init__(self):
         names = tuple(_canonical(v) for v in self.vary)
@@ -126,53 +152,45 @@ class PowerLawDesign(AbstractDesign):
         chosen = {_canonical(v) for v in self.vary}
         return tuple(name for name in PHYSICAL_NAMES if name in chosen)
 
-    def bounds(self) -> dict[str, tuple[float, float]]:
-        lo, hi = self.n_bounds
-        return {"n": (lo, hi), "k": (0.0, math.inf), "approach_speed": (0.0, math.inf)}
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        box = {"n": self.n_bounds, "k": (-math.inf, math.inf), "approach_speed": (-math.inf, math.inf)}
+        return (np.array([box[k][0] for k in self.names], dtype=np.float64),
+                np.array([box[k][1] for k in self.names], dtype=np.float64))
 
-    # --- the map and its inverse -------------------------------------------------------
-    def to_physical(self, theta: dict, scene) -> dict:
-        """(n, k, approach_speed) of the unconstrained theta (a dict by free name); jax."""
-        lo, hi = self.n_bounds
-        n = lo + (hi - lo) * jax.nn.sigmoid(theta["n"]) if "n" in theta else jnp.asarray(scene.n, jnp.float64)
+    def to_physical(self, x, scene) -> dict:
+        """(n, k, approach_speed) of the design vector x; jax."""
+        x = jnp.asarray(x, jnp.float64)
+        at = {name: i for i, name in enumerate(self.names)}
+        n = x[at["n"]] if "n" in at else jnp.asarray(scene.n, jnp.float64)
         if self.normalise is not None:
             k = normalised_k(n, self.normalise)
-        elif "k" in theta:
-            k = jnp.exp(theta["k"])
+        elif "k" in at:
+            k = jnp.exp(x[at["k"]])
         else:
             k = jnp.asarray(scene.k, jnp.float64)
-        v = jnp.exp(theta["approach_speed"]) if "approach_speed" in theta else jnp.asarray(scene.approach_speed, jnp.float64)
+        v = jnp.exp(x[at["approach_speed"]]) if "approach_speed" in at else jnp.asarray(scene.approach_speed, jnp.float64)
         return {"n": n, "k": k, "approach_speed": v}
 
-    def initial(self, scene) -> dict:
-        """theta of the scene's (n, k, V0); n is pulled inside its bounds by a hair."""
+    def initial(self, scene) -> np.ndarray:
+        """x of the scene's (n, k, V0); n must lie inside its bounds."""
         lo, hi = self.n_bounds
-        theta = {}
+        x = []
         for name in self.names:
+            value = float(getattr(scene, name))
             if name == "n":
-                s = (float(scene.n) - lo) / (hi - lo)
-                s = min(max(s, _BOUND_MARGIN), 1.0 - _BOUND_MARGIN)
-                theta["n"] = math.log(s / (1.0 - s))
+                if not (math.isfinite(value) and lo <= value <= hi):
+                    raise ValueError(f"n={value!r}: the initial exponent must lie in [{lo:g}, {hi:g}]")
+                x.append(value)
             else:
-                value = float(getattr(scene, name))
-                if not value > 0:
+                if not (math.isfinite(value) and value > 0):
                     raise ValueError(f"{name}={value!r}: must be > 0")
-                theta[name] = math.log(value)
-        return {k: jnp.asarray(v, jnp.float64) for k, v in theta.items()}
+                x.append(math.log(value))
+        return np.array(x, dtype=np.float64)
 
     def physical_scene(self, values: dict, scene):
         """The scene with the design's (n, k, approach_speed) put in."""
         return eqx.tree_at(lambda s: (s.profile.n, s.profile.k, s.approach_speed), scene,
                            (values["n"], values["k"], values["approach_speed"]))
-
-    def at_bound(self, params: dict) -> str:
-        lo, hi = self.n_bounds
-        if "n" in self.names:
-            if params["n"] - lo < 1e-3 * (hi - lo):
-                return f"; n at its lower bound {lo:g}"
-            if hi - params["n"] < 1e-3 * (hi - lo):
-                return f"; n at its upper bound {hi:g}"
-        return ""
 
     def wrt(self) -> tuple[str, ...]:
         """Physical fields whose simulator gradient the chain rule needs."""
@@ -187,12 +205,8 @@ class PowerLawDesign(AbstractDesign):
             out.append("approach_speed")
         return tuple(out)
 
-    def chain(self, theta: dict, scene, physical_grad: dict) -> dict:
-        """d objective / d theta from d objective / d (n, k, approach_speed)."""
-        _, vjp = jax.vjp(lambda t: self.to_physical(t, scene), theta)
-        cot = {name: jnp.asarray(physical_grad.get(name, 0.0), jnp.float64) for name in PHYSICAL_NAMES}
-        (grad,) = vjp(cot)
-        return grad
+    def describe(self, p: dict) -> str:
+        return f"n={p['n']:.5g} k={p['k']:.4g} V0={p['approach_speed']:.4g}"
 
     def profile(self, physical: dict, r):
         """f(r) [m] of the physical design at radii r [m] (numpy or jax)."""

@@ -8,11 +8,13 @@ Written with the share s = a1 / a1_max in [0, 1] of the pass-through height carr
 
     f(r) = (R/10) [ s (r/r0)^n1 + (1 - s) (r/r0)^n2 ]
 
-Unconstrained variables theta = (z1, z2, zs):
+Design vector x = (e1, e2, s), each in a box kept by projection in the loop:
 
-    n1 = n_min + (n_max - n_min) sigmoid(z1)
-    n2 = n1 + (n_max - n1) sigmoid(z2)          (so n_min <= n1 < n2 < n_max)
-    s  = sigmoid(zs)
+    n_min <= e1, e2 <= n_max,    0 <= s <= 1
+
+and the profile takes the exponents in order: (n1, n2, s) = (e1, e2, s) if e1 <= e2, else
+(e2, e1, 1 - s). The swap changes nothing in f (the share moves with its exponent), so the map is
+continuous and the box is the whole admissible set; its gradient swaps with it.
 
 Tip-sharpness bound: n1 >= n_min (default 1.5), a bound on the smallest exponent. Near the axis
 the lowest power dominates, f ~ a1 r^n1 (or a2 r^n2 with n2 > n1 if s = 0), so the tip is locally
@@ -36,8 +38,8 @@ from __future__ import annotations
 import math
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
+import numpy as np
 
 import ehl_jax
 
@@ -47,7 +49,6 @@ __all__ = ["TwoPowerDesign", "FAMILY_NAMES", "family_profile", "family_scene", "
            "simulate_family", "discretise_family"]
 
 FAMILY_NAMES = ("n1", "n2", "s")
-_MARGIN = 1e-6
 
 
 def family_profile(r, n1, n2, s, radius):
@@ -92,10 +93,10 @@ def value_and_grad_family(objective, base, params: dict, radius: float, wrt=FAMI
 
 
 class TwoPowerDesign(AbstractDesign):
-    """f(r) = a1 r^n1 + a2 r^n2 through z = R/10 at r = R/sqrt(5); n_min <= n1 < n2 < n_max; see the module docstring.
+    """f(r) = a1 r^n1 + a2 r^n2 through z = R/10 at r = R/sqrt(5); n_min <= n1 <= n2 <= n_max; see the module docstring.
 
     radius: R [m]. n_min: the tip-sharpness bound (default 1.5). Initial values: ``start``
-    (n1, n2, s) (default n1 = n_min, n2 = 4, s = 0.5), pulled inside the bounds by a hair.
+    (n1, n2, s) (default n1 = n_min, n2 = 4, s = 0.5).
     """
 
     radius: float = eqx.field(static=True)
@@ -110,19 +111,24 @@ class TwoPowerDesign(AbstractDesign):
             raise ValueError(f"n_min={self.n_min!r}, n_max={self.n_max!r}: need 1 <= n_min < n_max <= 16")
 
     names = FAMILY_NAMES
+    holds_point = True  # every member passes through the normalisation point
 
     @property
     def n_bounds(self):
         return (self.n_min, self.n_max)
 
+    def bounds(self):
+        return (np.array([self.n_min, self.n_min, 0.0]), np.array([self.n_max, self.n_max, 1.0]))
+
     def wrt(self):
         return FAMILY_NAMES
 
-    def to_physical(self, theta: dict, scene=None) -> dict:
-        lo, hi = self.n_min, self.n_max
-        n1 = lo + (hi - lo) * jax.nn.sigmoid(theta["n1"])
-        n2 = n1 + (hi - n1) * jax.nn.sigmoid(theta["n2"])
-        s = jax.nn.sigmoid(theta["s"])
+    def to_physical(self, x, scene=None) -> dict:
+        x = jnp.asarray(x, jnp.float64)
+        e1, e2, share = x[0], x[1], x[2]
+        swap = e1 > e2
+        n1, n2 = jnp.where(swap, e2, e1), jnp.where(swap, e1, e2)
+        s = jnp.where(swap, 1.0 - share, share)
         a1, a2 = amplitudes(n1, n2, s, self.radius)
         # n, k, approach_speed: the reference power law (the loop's log line and plots read them)
         v = jnp.asarray(scene.approach_speed if scene is not None else jnp.nan, jnp.float64)
@@ -130,30 +136,17 @@ class TwoPowerDesign(AbstractDesign):
         return {"n1": n1, "n2": n2, "s": s, "a1": a1, "a2": a2, "n": n_ref, "k": normalised_k(n_ref, self.radius),
                 "approach_speed": v}
 
-    def initial(self, scene=None) -> dict:
+    def initial(self, scene=None) -> np.ndarray:
         n1, n2, s = self.start if self.start is not None else (self.n_min, 4.0, 0.5)
-        logit = lambda q: math.log(q / (1.0 - q))  # noqa: E731
-        clip = lambda q: min(max(q, _MARGIN), 1.0 - _MARGIN)  # noqa: E731
-        q1 = clip((n1 - self.n_min) / (self.n_max - self.n_min))
-        n1 = self.n_min + (self.n_max - self.n_min) * q1
-        q2 = clip((n2 - n1) / (self.n_max - n1))
-        return {k: jnp.asarray(v, jnp.float64) for k, v in (("n1", logit(q1)), ("n2", logit(q2)), ("s", logit(clip(s))))}
+        if not (self.n_min <= n1 <= n2 <= self.n_max and 0.0 <= s <= 1.0):
+            raise ValueError(f"start=({n1!r}, {n2!r}, {s!r}): need n_min <= n1 <= n2 <= n_max and 0 <= s <= 1")
+        return np.array([n1, n2, s], dtype=np.float64)
 
     def physical_scene(self, p: dict, scene) -> ehl_jax.Scene:
         return family_scene(scene, p["n1"], p["n2"], p["s"], float(self.radius))
 
-    def chain(self, theta: dict, scene, physical_grad: dict) -> dict:
-        _, vjp = jax.vjp(lambda t: {k: v for k, v in self.to_physical(t, scene).items() if k in FAMILY_NAMES}, theta)
-        (grad,) = vjp({k: jnp.asarray(physical_grad.get(k, 0.0), jnp.float64) for k in FAMILY_NAMES})
-        return grad
-
-    def at_bound(self, params: dict) -> str:
-        width = self.n_max - self.n_min
-        if params["n1"] - self.n_min < 1e-3 * width:
-            return f"; n1 at the tip-sharpness bound {self.n_min:g}"
-        if self.n_max - params["n2"] < 1e-3 * width:
-            return f"; n2 at its upper bound {self.n_max:g}"
-        return ""
+    def describe(self, p: dict) -> str:
+        return f"n1={p['n1']:.5g} n2={p['n2']:.5g} s={p['s']:.4g} (n_ref={p['n']:.4g})"
 
     def profile(self, physical: dict, r):
         return family_profile(r, physical["n1"], physical["n2"], physical["s"], self.radius)

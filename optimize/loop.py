@@ -1,24 +1,29 @@
-"""The optimisation loop: optax (Adam by default, L-BFGS with backtracking as an option) on the
-unconstrained design variables, with rejection of failing steps and a resumable run folder.
+"""The optimisation loop on the simulator: the constrained optimiser of lagrangian.py (an
+augmented Lagrangian around optax Adam or L-BFGS, bounds by projection) over a design space,
+with rejection of failing steps and a resumable run folder.
 
-One iteration: the optimiser turns the gradient at the current iterate into an update; the
-trial point theta + s * update (s = 1) is simulated with its gradient; if the run fails
-(status other than rebound/contact, or a NaN), the step is rejected, logged, s is halved and
-the trial repeated, at most ``max_retries`` times (then the run stops with "step_failed").
-With L-BFGS a trial must also decrease J (Armijo, c = 1e-4), so halving is its line search.
+One iteration: the optax update of the gradient of the augmented Lagrangian at the current
+iterate; the trial point P(x + s u) (P the box projection, s = 1) is simulated with the
+gradients of the objective and of every constraint (one run, ``ehl_jax.value_and_grad_many``);
+if the run fails (status other than rebound/contact, or a NaN), the step is rejected, logged, s
+is halved and the trial repeated, at most ``max_retries`` times (then the run stops with
+"step_failed"). With L-BFGS a trial must also decrease the augmented Lagrangian (Armijo).
 
-Stopping: the gradient norm in the unconstrained variables (the projected gradient: the
-sigmoid of n flattens it at the bounds) below ``gtol``; or |Delta J| < ``ftol`` on two
-consecutive iterations; or ``steps`` iterations. J is scaled by its initial value
-(objectives.py), so the tolerances and Adam's step size mean the same for every scene.
+Stopping (lagrangian.py): the KKT test at an outer update (relative projected gradient of the
+Lagrangian below ``gtol``, violation and complementarity below ``ctol``); a KKT point at a bound
+says which bound is active and its multiplier; without constraints also |Delta J| < ``ftol``
+twice; "infeasible" when no admissible move lowers the violation; or ``steps`` iterations. J is
+scaled by its initial value (objectives.py), so the tolerances and Adam's step size mean the
+same for every scene.
 
 Run folder (``out``): it appears whole (``ehl_jax.io.atomic_dir``) once the initial point is
 evaluated, and every file is then replaced through a temporary one after each iteration, so a
 run that fails or is interrupted keeps its history up to there and ``resume`` continues it.
-config.json (design, objective with its references, scene, optimiser,
-numerics), history.json (the initial point and one entry per iteration: objective, params,
-status, gradient, rejected trials, wall time), best.json, optimizer_state.npz, and at the end
-convergence.png and profiles.png. ``resume(out, steps)`` continues a folder.
+config.json (design, objective with its references, constraints, scene, optimiser, numerics),
+history.json (the initial point and one entry per iteration: objective, constraint values,
+residuals, multipliers, penalty, params, status, gradient, rejected trials, wall time, and at
+every outer update its "kkt" record), best.json, optimizer_state.npz, summary.json, and at the
+end convergence.png and profiles.png. ``resume(out, steps)`` continues a folder.
 """
 
 from __future__ import annotations
@@ -35,7 +40,6 @@ import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 import ehl_jax
 from ehl_jax.io import config_from_settings, config_to_settings, grid_from_dict, grid_to_dict, scene_from_settings
@@ -43,13 +47,11 @@ from ehl_jax.io import atomic_dir, check_writable_dir, scene_to_settings, versio
 from ehl_jax.io import jsonable as _jsonable
 
 from .design import AbstractDesign, design_from_dict
+from .lagrangian import DEFAULT_LEARNING_RATE, OPTIMIZER_NAMES, Point, Settings, State, kkt, make_optimizer, solve
 from .objectives import Objective
+from .problem import HOLDS, Constraint, Problem
 
-__all__ = ["History", "run", "resume", "make_optimizer", "OPTIMIZER_NAMES", "numerics"]
-
-OPTIMIZER_NAMES = ("adam", "lbfgs")
-DEFAULT_LEARNING_RATE = {"adam": 0.1, "lbfgs": 0.5}
-ARMIJO = 1e-4
+__all__ = ["History", "run", "resume", "make_optimizer", "OPTIMIZER_NAMES", "numerics", "problem_of"]
 
 
 @dataclasses.dataclass
@@ -61,6 +63,7 @@ class History:
     best: dict
     wall_s: float
     out: Path | None = None
+    problem: Problem | None = None
 
     @property
     def objectives(self) -> list[float]:
@@ -75,16 +78,14 @@ class History:
         """Every rejected trial step, with the iteration it belongs to."""
         return [dict(r, iteration=it["iteration"]) for it in self.iterates for r in it.get("rejected", [])]
 
+    @property
+    def kkt(self) -> list[dict]:
+        """The KKT record of every outer update."""
+        return [it["kkt"] for it in self.iterates if "kkt" in it]
 
-def make_optimizer(name: str, learning_rate: float | None = None) -> optax.GradientTransformation:
-    if name not in OPTIMIZER_NAMES:
-        raise ValueError(f"optimizer={name!r}: allowed are {', '.join(OPTIMIZER_NAMES)}")
-    lr = DEFAULT_LEARNING_RATE[name] if learning_rate is None else learning_rate
-    if not (math.isfinite(lr) and lr > 0):
-        raise ValueError(f"learning_rate={lr!r}: must be > 0")
-    if name == "adam":
-        return optax.adam(lr)
-    return optax.lbfgs(learning_rate=lr, linesearch=None)
+    @property
+    def infeasible(self) -> bool:
+        return self.stop_reason.startswith("infeasible")
 
 
 def numerics(n_cells: int = 100, clustered: bool = True, rtol: float | None = None, atol: float | None = None):
@@ -98,20 +99,8 @@ def numerics(n_cells: int = 100, clustered: bool = True, rtol: float | None = No
 
 
 # --- helpers ---------------------------------------------------------------------------------
-def _floats(tree: dict) -> dict:
-    return {k: float(v) for k, v in tree.items()}
-
-
-def _norm(tree: dict) -> float:
-    return math.sqrt(sum(float(v) ** 2 for v in tree.values()))
-
-
-def _dot(a: dict, b: dict) -> float:
-    return sum(float(a[k]) * float(b[k]) for k in a)
-
-
-def _axpy(theta: dict, scale: float, update: dict) -> dict:
-    return {k: jnp.asarray(theta[k] + scale * update[k], jnp.float64) for k in theta}
+def _norm(v) -> float:
+    return float(np.linalg.norm(np.asarray(v, dtype=float)))
 
 
 def _write_json(path: Path, data) -> None:
@@ -145,115 +134,143 @@ def _load_state(path: Path, template, iteration: int | None = None):
     return jax.tree_util.tree_unflatten(treedef, [jnp.asarray(a, dtype=jnp.asarray(b).dtype) for a, b in zip(saved, leaves)])
 
 
-def _line(it: dict) -> str:
-    p = it["params"]
-    params = f"n={p['n']:.5g} k={p['k']:.4g} V0={p['approach_speed']:.4g}"
-    if "n1" in p:
-        params = f"n1={p['n1']:.5g} n2={p['n2']:.5g} s={p['s']:.4g} (n_ref={p['n']:.4g})"
+def _line(it: dict, design) -> str:
     rej = f" rejected={len(it['rejected'])}" if it.get("rejected") else ""
+    cons = "".join(f"  {k}: {v:.4g}" for k, v in it.get("constraints", {}).items())
     return (
-        f"iter {it['iteration']:3d}  J={it['objective']:.6g}  |g|={it['gradient_norm']:.3g}  {params}  "
-        f"status={it['status']}  step={it['step_scale']:g}{rej}  {it['wall_s']:.2f} s"
+        f"iter {it['iteration']:3d}  J={it['objective']:.6g}  |Pg|={it['projected_gradient_norm']:.3g}  "
+        f"{design.describe(it['params'])}{cons}  status={it['status']}  step={it['step_scale']:g}{rej}  {it['wall_s']:.2f} s"
     )
 
 
-def _record(iteration, theta, design, scene, ev, step_scale, rejected, wall_s, objective_raw_unit) -> dict:
-    physical = _floats(design.to_physical(theta, scene))
-    grad = _floats(design.chain(theta, scene, ev.gradient))
-    return {
-        "iteration": iteration,
-        "objective": ev.value,
-        "objective_physical": ev.value * objective_raw_unit if objective_raw_unit else None,
-        "params": physical,
-        "theta": _floats(theta),
-        "gradient": grad,
-        "gradient_norm": _norm(grad),
-        "status": ev.status,
-        "step_scale": step_scale,
-        "rejected": rejected,
-        "wall_s": wall_s,
-    }
+def _kkt_line(k: dict) -> str:
+    active = ", ".join(f"{b['name']} {b['side']}" for b in k["active_bounds"]) or "none"
+    return (f"outer {k['outer']:2d}  KKT: stationarity {k['stationarity']:.3g}  violation {k['violation']:.3g}  "
+            f"complementarity {k['complementarity']:.3g}  multipliers {[round(v, 6) for v in k['multipliers']]}  "
+            f"penalty {k['penalty']:g}  active bounds: {active}")
 
 
-def _best(iterates: list) -> dict:
+def _enrich(record: dict, problem: Problem, state: State, unit) -> dict:
+    """A solver record with the physical design, the constraint values and the solver state."""
+    design, scene = problem.design, problem.scene
+    x = np.asarray(record["x"])
+    record["params"] = design.floats(x, scene)
+    record["theta"] = record["x"]  # the design vector (the name older run folders use)
+    record["objective_physical"] = record["objective"] * unit if unit else None
+    record["constraints"] = dict(state.point.extra.get("constraints", {})) if record["status"] != "step_failed" else {}
+    pt = state.point
+    record["point"] = {"f": pt.f, "grad": pt.grad.tolist(), "c": pt.c.tolist(), "jac": pt.jac.tolist(),
+                       "status": pt.status, "constraints": record["constraints"]}
+    record["state"] = {"lam": state.lam.tolist(), "mu": state.mu, "outer": state.outer, "inner": state.inner,
+                       "small_changes": state.small_changes, "last_violation": state.last_violation,
+                       "grad0": state.grad0}
+    for r in record["rejected"]:
+        r["params"] = design.floats(np.asarray(r["x"]), scene)
+    return record
+
+
+def _state_of(record: dict) -> State:
+    pt = record["point"]
+    d = len(record["x"])
+    m = len(pt["c"])
+    point = Point(pt["f"], np.asarray(pt["grad"], float), np.asarray(pt["c"], float),
+                  np.asarray(pt["jac"], float).reshape(m, d), pt["status"], "", {"constraints": pt.get("constraints", {})})
+    st = record["state"]
+    return State(np.asarray(record["x"], float), point, np.asarray(st["lam"], float), float(st["mu"]),
+                 record["iteration"], st["outer"], st["inner"], st["small_changes"], math.inf if st["last_violation"] is None else float(st["last_violation"]),
+                 float(st["grad0"]))
+
+
+def _best(iterates: list, eq=None, ctol: float = 5e-3) -> dict:
+    """The lowest objective among the feasible successful iterates (violation <= ctol); the
+    least violating one if none is feasible."""
+    eq = np.zeros(0, bool) if eq is None else np.asarray(eq, bool)
     ok = [it for it in iterates if it["status"] in ("rebound", "contact") and math.isfinite(it["objective"])]
-    return min(ok, key=lambda it: it["objective"])
+    if not ok:
+        return iterates[0]
+
+    def viol(it):
+        c = np.asarray(it["point"]["c"], float)
+        return float(np.max(np.where(eq, np.abs(c), np.maximum(c, 0.0)))) if c.size else 0.0
+
+    feasible = [it for it in ok if viol(it) <= ctol]
+    if feasible:
+        return min(feasible, key=lambda it: it["objective"])
+    return min(ok, key=viol)
+
+
+def problem_of(design, objective, scene, constraints=(), hold: str = "point", *, grid=None, config=None,
+               hold_radius: float | None = None, model=None) -> Problem:
+    """The Problem of a design, a calibrated objective and constraints, with the held quantity:
+    "point" (by reparametrisation where the design has one, else an equality on f(hold_radius)),
+    "footprint" or "volume" (an equality on the observable at its start value)."""
+    if hold not in HOLDS:
+        raise ValueError(f"hold={hold!r}: allowed are {', '.join(HOLDS)}")
+    constraints = tuple(constraints)
+    point = None
+    if hold == "point" and not getattr(design, "holds_point", False):
+        hold_radius = getattr(design, "point_radius", None) if hold_radius is None else hold_radius
+        if hold_radius is None:
+            raise ValueError("hold point: give the radius hold_radius [m] of the held point")
+        x0 = design.initial(scene)
+        z = float(design.profile(design.floats(x0, scene), np.asarray(hold_radius)))
+        point = (float(hold_radius), z)
+    elif hold != "point":
+        name = HOLDS[hold]
+        probe = Problem(design, objective, scene, constraints + (Constraint(name, "<=", 1.0),), None, grid, config, model)
+        pt = probe.evaluate(design.initial(scene))
+        if not pt.ok:
+            raise ValueError(f"initial design: the simulation ended in {pt.status!r} ({pt.message})")
+        value = list(pt.extra["constraints"].values())[-1]
+        constraints = constraints + (Constraint(name, "==", value),)
+    return Problem(design, objective, scene, constraints, point, grid, config, model)
 
 
 # --- the loop --------------------------------------------------------------------------------
-def _loop(design, objective, scene, optimizer, opt_name, lr, *, steps, ftol, gtol, max_retries, grid, config,
-          out, log, iterates, opt_state, started):
-    scene_of = lambda th: design.scene(th, scene)  # noqa: E731
-    wrt = design.wrt()
-    unit = objective.bubble_ref if objective.w_area == 0 else None
-    last = iterates[-1]
-    theta = {k: jnp.asarray(v, jnp.float64) for k, v in last["theta"].items()}
-    value, grad = last["objective"], {k: jnp.asarray(v, jnp.float64) for k, v in last["gradient"].items()}
-    stop = "max_iterations"
-    small_changes = 0
-    if last["gradient_norm"] < gtol:
-        stop = "converged: gradient norm below gtol"
-        steps = 0
-    first = last["iteration"] + 1
-    for iteration in range(first, first + steps):
-        t0 = time.perf_counter()
-        # optax mixes Python floats with its int32 step count: standard promotion, whatever the caller set
-        with jax.numpy_dtype_promotion("standard"):
-            if opt_name == "lbfgs":
-                updates, new_state = optimizer.update(grad, opt_state, theta, value=jnp.asarray(value), grad=grad)
-            else:
-                updates, new_state = optimizer.update(grad, opt_state, theta)
-        slope = _dot(grad, updates)
-        scale, rejected, accepted = 1.0, [], None
-        for _attempt in range(max_retries + 1):
-            trial = _axpy(theta, scale, updates)
-            try:
-                ev = objective.evaluate(scene_of(trial), wrt, grid=grid, config=config)
-            except ValueError as exc:  # a design the simulator refuses (e.g. grid too small)
-                from .objectives import Evaluation
+def _loop(problem: Problem, settings: Settings, state: State, opt_state, *, out, log, iterates, started, ctol):
+    design = problem.design
+    lo, hi = design.bounds()
+    eq = problem.equality
+    unit = problem.objective.bubble_ref if problem.objective.w_area == 0 else None
 
-                ev = Evaluation(float("nan"), {}, "refused", str(exc))
-            reason = None
-            if not ev.ok:
-                reason = f"simulation {ev.status}" + (f": {ev.message}" if ev.message else "")
-            elif opt_name == "lbfgs" and ev.value > value + ARMIJO * scale * slope:
-                reason = "no sufficient decrease (Armijo)"
-            if reason is None:
-                accepted = (trial, ev)
-                break
-            params = _floats(design.to_physical(trial, scene))
-            rejected.append({"step_scale": scale, "status": ev.status, "reason": reason, "objective": ev.value, "params": params})
-            log(f"iter {iteration:3d}  rejected step (scale {scale:g}, n={params['n']:.5g}): {reason}; halving")
-            scale *= 0.5
-        if accepted is None:
-            iterates.append({"iteration": iteration, "objective": float("nan"), "params": last["params"], "theta": last["theta"],
-                             "gradient": last["gradient"], "gradient_norm": last["gradient_norm"], "status": "step_failed",
-                             "step_scale": 0.0, "rejected": rejected, "wall_s": time.perf_counter() - t0})
-            stop = f"step_failed: {max_retries + 1} trials failed"
-            log(f"iter {iteration:3d}  stopping: every trial step failed")
-            _persist(out, iterates, opt_state)
-            break
-        theta, ev = accepted
-        opt_state = new_state
-        grad_phys = {k: jnp.asarray(v, jnp.float64) for k, v in design.chain(theta, scene, ev.gradient).items()}
-        record = _record(iteration, theta, design, scene, ev, scale, rejected, time.perf_counter() - t0, unit)
+    def on_iterate(record, opt, st):
+        record = _enrich(record, problem, st, unit)
         iterates.append(record)
-        log(_line(record))
-        _persist(out, iterates, opt_state)
-        change = abs(ev.value - value)
-        value, grad = ev.value, grad_phys
-        small_changes = small_changes + 1 if change < ftol else 0
-        if record["gradient_norm"] < gtol:
-            stop = "converged: gradient norm below gtol"
-            break
-        if small_changes >= 2:
-            stop = "converged: objective change below ftol twice"
-            break
-    stop += design.at_bound(iterates[-1]["params"] if iterates[-1]["status"] != "step_failed" else last["params"])
-    return History(iterates, stop, _best(iterates), time.perf_counter() - started, out)
+        log(_line(record, design))
+        if "kkt" in record:
+            log(_kkt_line(record["kkt"]))
+        _persist(out, iterates, opt, eq, ctol)
+
+    state, opt_state, stop = solve(problem.evaluate, state, opt_state, lo, hi, eq, settings, names=list(design.names),
+                                   on_iterate=on_iterate, log=log)
+    if stop == "infeasible":
+        stop = _infeasible_message(problem, iterates, eq)
+    return History(iterates, stop, _best(iterates, eq, ctol), time.perf_counter() - started, out, problem)
 
 
-def _persist(out, iterates, opt_state):
+def _infeasible_message(problem: Problem, iterates: list, eq) -> str:
+    """Which constraints the last point violates, with the best value any iterate reached."""
+    last = [it for it in iterates if it["status"] != "step_failed"][-1]
+    parts = []
+    for i, label in enumerate(problem.labels):
+        c = last["point"]["c"][i]
+        if (abs(c) if eq[i] else c) <= 0:
+            continue
+        values = [it["point"]["constraints"].get(label) for it in iterates if it["status"] != "step_failed"]
+        values = [v for v in values if v is not None and math.isfinite(v)]
+        con = problem.constraints[i] if i < len(problem.constraints) else None
+        if con is not None and con.sense == ">=":
+            parts.append(f"constraint {label} cannot be met: the highest {con.name} found is {max(values):.6g} {con.unit}")
+        elif con is not None:
+            word = "closest" if con.equality else "lowest"
+            pick = min(values, key=lambda v: abs(v - con.level)) if con.equality else min(values)
+            parts.append(f"constraint {label} cannot be met: the {word} {con.name} found is {pick:.6g} {con.unit}")
+        else:
+            parts.append(f"constraint {label} cannot be met")
+    return "infeasible: " + "; ".join(parts or ["the constraints cannot be met together"])
+
+
+def _persist(out, iterates, opt_state, eq=None, ctol=5e-3):
     """The run folder after an iteration, each file through a temporary one: the state and
     best.json first, history.json last (what ``resume`` reads as the run's progress; a state
     saved for another iteration is not reused)."""
@@ -261,18 +278,21 @@ def _persist(out, iterates, opt_state):
         return
     accepted = [it for it in iterates if it["status"] != "step_failed"] or iterates
     _save_state(out / "optimizer_state.npz", opt_state, accepted[-1]["iteration"])
-    _write_json(out / "best.json", _best(iterates))
+    _write_json(out / "best.json", _best(iterates, eq, ctol))
     _write_json(out / "history.json", iterates)
 
 
-def _config_dict(design, objective, scene, opt_name, lr, grid, config, settings) -> dict:
+def _config_dict(problem: Problem, opt_name, lr, settings: Settings, extra_settings: dict) -> dict:
     return {
-        "design": design.to_dict(),
-        "objective": objective.to_dict(),
-        "scene": scene_to_settings(scene),
+        "design": problem.design.to_dict(),
+        "objective": problem.objective.to_dict(),
+        "constraints": [c.to_dict() for c in problem.constraints],
+        "point_hold": None if problem.point_hold is None else list(problem.point_hold),
+        "scene": scene_to_settings(problem.scene),
         "optimizer": {"name": opt_name, "learning_rate": lr},
-        "numerics": {"grid": grid_to_dict(grid), "solver": config_to_settings(config)},
-        "settings": settings,
+        "numerics": {"grid": grid_to_dict(problem.grid), "solver": config_to_settings(problem.config)},
+        "settings": {"ftol": settings.ftol, "gtol": settings.gtol, "ctol": settings.ctol, "max_retries": settings.max_retries,
+                     "inner_steps": settings.inner_steps, "mu0": settings.mu0, **extra_settings},
         "versions": versions(),
     }
 
@@ -283,10 +303,15 @@ def run(
     scene,
     optimizer: str = "adam",
     *,
+    constraints=(),
+    hold: str = "point",
+    hold_radius: float | None = None,
     learning_rate: float | None = None,
     steps: int = 40,
+    inner_steps: int = 15,
     ftol: float = 1e-5,
-    gtol: float = 1e-4,
+    gtol: float = 1e-3,
+    ctol: float = 5e-3,
     max_retries: int = 4,
     grid=None,
     config=None,
@@ -294,56 +319,90 @@ def run(
     plots: bool = True,
     log: Callable[[str], None] | None = print,
 ) -> History:
-    """Minimise ``objective`` over ``design`` from the design of ``scene`` (its n, k, V0).
+    """Minimise ``objective`` over ``design`` from the design of ``scene``, under ``constraints``
+    (``problem.Constraint``s) and the held quantity ``hold`` (see ``problem_of``).
 
-    optimizer: "adam" (default, learning rate 0.1 in the unconstrained variables) or "lbfgs"
-    (optax.lbfgs direction, backtracking by halving). grid, config: ehl_jax GridConfig and
-    SolverConfig (default: 100 clustered cells, default tolerances). out: a run folder (written
-    as the run goes; must not hold a previous run: use ``resume``). Returns the History.
+    optimizer: "adam" (default, learning rate 0.1 in the design variables) or "lbfgs" (optax.lbfgs
+    direction, backtracking by halving). gtol: the relative KKT stationarity; ctol: the relative
+    violation and complementarity; inner_steps: iterations per outer (multiplier) update. grid,
+    config: ehl_jax GridConfig and SolverConfig (default: 100 clustered cells, default
+    tolerances). out: a run folder (written as the run goes; must not hold a previous run: use
+    ``resume``). Returns the History.
     """
-    if not isinstance(steps, int) or steps < 0:
-        raise ValueError(f"steps={steps!r}: must be an integer >= 0")
-    if not isinstance(max_retries, int) or max_retries < 0:
-        raise ValueError(f"max_retries={max_retries!r}: must be an integer >= 0")
+    from ehl_jax._checks import check_count, check_positive
+
+    check_count("steps", steps, minimum=0)
+    check_count("max_retries", max_retries, minimum=0)
+    check_count("inner_steps", inner_steps, minimum=1)
+    for name, value in (("gtol", gtol), ("ctol", ctol), ("ftol", ftol)):
+        check_positive(name, value)
     log = log or (lambda s: None)
     started = time.perf_counter()
     default_grid, default_config = numerics()
     grid, config = grid or default_grid, config or default_config
-    opt = make_optimizer(optimizer, learning_rate)
+    make_optimizer(optimizer, learning_rate)
     lr = DEFAULT_LEARNING_RATE[optimizer] if learning_rate is None else learning_rate
     if out is not None:
         out = check_writable_dir(out, "out")
         if (out / "history.json").exists():
             raise ValueError(f"out={str(out)!r}: holds a previous run; resume it or choose another folder")
-    theta = design.initial(scene)
-    scene = design.scene(theta, scene)  # k follows n under the normalisation
+    x0 = design.initial(scene)
+    _check_start(design, x0, scene)
+    scene = design.scene(x0, scene)  # k follows n under the normalisation
+    constraints = tuple(constraints)
+    extra = tuple(dict.fromkeys(c.observable for c in constraints))
+    if hold in ("footprint", "volume"):
+        extra = tuple(dict.fromkeys(extra + (Constraint(HOLDS[hold], "<=", 1.0).observable,)))
+    model = ehl_jax.scene_model(scene, grid)  # pinned: the optimiser's function is smooth, its gradient exact
     if not objective.calibrated:
-        objective = objective.calibrate(scene, design.wrt(), grid=grid, config=config)
-    settings = {"ftol": ftol, "gtol": gtol, "max_retries": max_retries}
+        objective = objective.calibrate(scene, design.wrt(), grid=grid, config=config, extra=extra, model=model)
+    problem = problem_of(design, objective, scene, constraints, hold, grid=grid, config=config, hold_radius=hold_radius,
+                         model=model)
+    settings = Settings(optimizer, learning_rate, steps, inner_steps, gtol, ctol, ftol, max_retries=max_retries)
     t0 = time.perf_counter()
-    ev = objective.evaluate(scene, design.wrt(), grid=grid, config=config)
-    if not ev.ok:
-        raise ValueError(f"initial design: the simulation ended in {ev.status!r} ({ev.message})")
+    pt = problem.evaluate(x0)
+    if not pt.ok:
+        raise ValueError(f"initial design: the simulation ended in {pt.status!r} ({pt.message})")
+    state = State(x0, pt, np.zeros(pt.c.size), settings.mu0, grad0=_norm(pt.grad))
     unit = objective.bubble_ref if objective.w_area == 0 else None
-    iterates = [_record(0, theta, design, scene, ev, 0.0, [], time.perf_counter() - t0, unit)]
-    log(_line(iterates[0]))
-    opt_state = opt.init(theta)
+    lo, hi = design.bounds()
+    first = {"iteration": 0, "outer": 0, "inner": 0, "objective": pt.f, "lagrangian": pt.f, "x": x0.tolist(),
+             "gradient": pt.grad.tolist(), "gradient_norm": _norm(pt.grad),
+             "projected_gradient_norm": _norm(np.clip(x0 - pt.grad, lo, hi) - x0), "residuals": pt.c.tolist(),
+             "multipliers": state.lam.tolist(), "penalty": state.mu, "status": pt.status, "step_scale": 0.0,
+             "rejected": [], "wall_s": time.perf_counter() - t0}
+    iterates = [_enrich(first, problem, state, unit)]
+    log(_line(iterates[0], design))
+    opt_state = make_optimizer(optimizer, learning_rate).init(jnp.asarray(x0))
     if out is not None:  # the folder appears whole, with the initial point: resumable from here on
         with atomic_dir(out, "out") as tmp:
-            _write_json(tmp / "config.json", _config_dict(design, objective, scene, optimizer, lr, grid, config, settings))
-            _persist(tmp, iterates, opt_state)
-    history = _loop(design, objective, scene, opt, optimizer, lr, steps=steps, ftol=ftol, gtol=gtol, max_retries=max_retries,
-                    grid=grid, config=config, out=out, log=log, iterates=iterates, opt_state=opt_state, started=started)
-    _finish(history, design, scene, grid, config, plots, log)
+            _write_json(tmp / "config.json", _config_dict(problem, optimizer, lr, settings, {"hold": hold}))
+            _persist(tmp, iterates, opt_state, problem.equality, ctol)
+    history = _loop(problem, settings, state, opt_state, out=out, log=log, iterates=iterates, started=started, ctol=ctol)
+    _finish(history, plots, log)
     return history
+
+
+def _check_start(design, x0, scene) -> None:
+    """The start profile must be finite and rising (monotone) on [0, 2 r_ref]."""
+    physical = design.floats(x0, scene)
+    r_ref = float(ehl_jax.scales(design.physical_scene(physical, scene)).radius)
+    r = np.linspace(0.0, 4.0 * r_ref, 2001)
+    z = np.asarray(design.profile(physical, r), dtype=float)
+    if not np.all(np.isfinite(z)):
+        raise ValueError(f"start profile: not finite at r = {r[~np.isfinite(z)][0]:.3g} m (check the start values)")
+    if np.any(np.diff(z) < -1e-12 * max(float(np.max(np.abs(z))), 1e-300)):
+        i = int(np.flatnonzero(np.diff(z) < 0)[0])
+        raise ValueError(f"start profile: not monotone, it falls after r = {r[i]:.3g} m (check the start values)")
 
 
 def resume(out, steps: int = 10, *, plots: bool = True, log: Callable[[str], None] | None = print) -> History:
     """Continue the run in folder ``out`` for ``steps`` more iterations (same design,
-    objective references, scene, optimiser and numerics; the optimiser state is restored
-    from optimizer_state.npz, or re-initialised at the last iterate if it does not fit)."""
-    if not isinstance(steps, int) or steps < 0:
-        raise ValueError(f"steps={steps!r}: must be an integer >= 0")
+    objective references, constraints, scene, optimiser and numerics; the optimiser state is
+    restored from optimizer_state.npz, or re-initialised at the last iterate if it does not fit)."""
+    from ehl_jax._checks import check_count
+
+    check_count("steps", steps, minimum=0)
     log = log or (lambda s: None)
     started = time.perf_counter()
     out = Path(out)
@@ -352,6 +411,8 @@ def resume(out, steps: int = 10, *, plots: bool = True, log: Callable[[str], Non
         iterates = json.loads((out / "history.json").read_text())
     except FileNotFoundError as exc:
         raise ValueError(f"resume {str(out)!r}: not a run folder ({exc.filename} missing)") from None
+    if "state" not in iterates[-1]:
+        raise ValueError(f"resume {str(out)!r}: a run folder of an older version of the loop; start a new run")
     iterates = [it for it in iterates if it["status"] != "step_failed"] or iterates
     for it in iterates:  # JSON null -> NaN
         it["objective"] = float("nan") if it["objective"] is None else it["objective"]
@@ -360,31 +421,46 @@ def resume(out, steps: int = 10, *, plots: bool = True, log: Callable[[str], Non
     scene = scene_from_settings(cfg["scene"])
     grid = grid_from_dict(cfg["numerics"]["grid"])
     config = config_from_settings(cfg["numerics"]["solver"])
+    constraints = tuple(Constraint(**c) for c in cfg.get("constraints", []))
+    hold = cfg.get("point_hold")
+    model = ehl_jax.scene_model(scene, grid)  # the start design's, as in the run (config.json's scene is it)
+    problem = Problem(design, objective, scene, constraints, None if hold is None else tuple(hold), grid, config, model)
     opt_name, lr = cfg["optimizer"]["name"], cfg["optimizer"]["learning_rate"]
-    opt = make_optimizer(opt_name, lr)
-    settings = cfg["settings"]
-    theta = {k: jnp.asarray(v, jnp.float64) for k, v in iterates[-1]["theta"].items()}
-    template = opt.init(theta)
+    s = cfg["settings"]
+    settings = Settings(opt_name, lr, steps, s["inner_steps"], s["gtol"], s["ctol"], s["ftol"], s["mu0"],
+                        max_retries=s["max_retries"])
+    state = _state_of(iterates[-1])
+    template = make_optimizer(opt_name, lr).init(jnp.asarray(state.x))
     opt_state = _load_state(out / "optimizer_state.npz", template, iterates[-1]["iteration"])
     if opt_state is None:
         log("resume: optimiser state missing or not matching; re-initialised at the last iterate")
         opt_state = template
     log(f"resume {out}: {len(iterates) - 1} iterations so far, continuing for {steps}")
-    history = _loop(design, objective, scene, opt, opt_name, lr, steps=steps, ftol=settings["ftol"], gtol=settings["gtol"],
-                    max_retries=settings["max_retries"], grid=grid, config=config, out=out, log=log, iterates=iterates,
-                    opt_state=opt_state, started=started)
-    _finish(history, design, scene, grid, config, plots, log)
+    history = _loop(problem, settings, state, opt_state, out=out, log=log, iterates=iterates, started=started,
+                    ctol=s["ctol"])
+    _finish(history, plots, log)
     return history
 
 
-def _finish(history: History, design, scene, grid, config, plots: bool, log) -> None:
+def summary_of(history: History) -> dict:
+    """What summary.json says: the stop, the last KKT record with its active bounds, the best
+    and the initial iterates."""
+    last_kkt = history.kkt[-1] if history.kkt else None
+    return {"stop_reason": history.stop_reason, "wall_s": history.wall_s, "iterations": len(history.iterates) - 1,
+            "outer_iterations": len(history.kkt), "kkt": last_kkt,
+            "active_bounds": [] if last_kkt is None else last_kkt["active_bounds"],
+            "constraints": [c.label for c in history.problem.constraints] if history.problem else [],
+            "best": history.best, "initial": history.iterates[0]}
+
+
+def _finish(history: History, plots: bool, log) -> None:
+    design, scene = history.problem.design, history.problem.scene
+    grid, config = history.problem.grid, history.problem.config
     log(f"stopped: {history.stop_reason}; best J={history.best['objective']:.6g} at iteration "
-        f"{history.best['iteration']} (n={history.best['params']['n']:.5g}); {history.wall_s:.1f} s")
+        f"{history.best['iteration']} ({design.describe(history.best['params'])}); {history.wall_s:.1f} s")
     if history.out is None:
         return
-    _write_json(history.out / "summary.json", {"stop_reason": history.stop_reason, "wall_s": history.wall_s,
-                                               "iterations": len(history.iterates) - 1, "best": history.best,
-                                               "initial": history.iterates[0]})
+    _write_json(history.out / "summary.json", summary_of(history))
     if not plots:
         return
     from .plotting import plot_convergence, plot_profiles

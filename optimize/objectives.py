@@ -26,6 +26,7 @@ import math
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 import ehl_jax
 
@@ -51,10 +52,11 @@ class Evaluation:
     gradient: dict
     status: str
     message: str = ""
+    extra: dict = dataclasses.field(default_factory=dict)  # {observable name: (value, gradient dict)} of the same run
 
     @property
     def ok(self) -> bool:
-        finite = math.isfinite(self.value) and all(math.isfinite(g) for g in self.gradient.values())
+        finite = math.isfinite(self.value) and all(np.all(np.isfinite(np.asarray(g, dtype=float))) for g in self.gradient.values())
         return self.status in ("rebound", "contact") and finite
 
 
@@ -95,9 +97,9 @@ class Objective:
             return jnp.asarray([0.0, 1.0])
         return jnp.asarray([self.w_bubble / self.bubble_ref, -self.w_area / self.area_ref])
 
-    def _call(self, scene, wrt, coefficients, grid, config, model=None):
-        result = ehl_jax.value_and_grad(
-            _Weighted(coefficients),
+    def _call(self, scene, wrt, coefficients, grid, config, model=None, extra=()):
+        results = ehl_jax.value_and_grad_many(
+            (_Weighted(coefficients), *extra),
             scene,
             wrt=wrt,
             grid=grid,
@@ -105,9 +107,11 @@ class Objective:
             model=model,
             contact_threshold=jnp.asarray(self.contact_threshold, jnp.float64),
         )
-        return Evaluation(float(result.value), dict(result.gradient), result.status, result.message)
+        first = results[0]
+        others = {name: (float(r.value), dict(r.gradient)) for name, r in zip(extra, results[1:])}
+        return Evaluation(float(first.value), dict(first.gradient), first.status, first.message, others)
 
-    def calibrate(self, scene, wrt, *, grid=None, config=None) -> "Objective":
+    def calibrate(self, scene, wrt, *, grid=None, config=None, extra=(), model=None) -> "Objective":
         """A copy with the threshold and the references set from the initial ``scene``."""
         sc = ehl_jax.scales(scene)  # the scales of the profile's reference power law
         threshold = self.contact_threshold
@@ -125,17 +129,18 @@ class Objective:
             if weight == 0:
                 refs[which] = unit
                 continue
-            ev = obj._call(scene, wrt, obj._coefficients(which=which), grid, config)
+            ev = obj._call(scene, wrt, obj._coefficients(which=which), grid, config, model, extra=extra)
             if not ev.ok:
                 raise ValueError(f"initial design: the simulation ended in {ev.status!r} ({ev.message})")
             refs[which] = abs(ev.value) if ev.value != 0 and math.isfinite(ev.value) else unit
         return dataclasses.replace(obj, bubble_ref=refs["bubble"], area_ref=refs["area"])
 
-    def evaluate(self, scene, wrt, *, grid=None, config=None, model=None) -> Evaluation:
-        """Scaled J of ``scene`` and dJ/d(scene fields ``wrt``)."""
+    def evaluate(self, scene, wrt, *, grid=None, config=None, model=None, extra=()) -> Evaluation:
+        """Scaled J of ``scene`` and dJ/d(scene fields ``wrt``); with ``extra`` (OBJECTIVES
+        names, e.g. the constraints' observables) their values and gradients from the same run."""
         if not self.calibrated:
             raise ValueError("objective: call calibrate(scene, wrt) first (sets the references)")
-        return self._call(scene, wrt, self._coefficients(), grid, config, model)
+        return self._call(scene, wrt, self._coefficients(), grid, config, model, tuple(extra))
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

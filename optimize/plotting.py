@@ -31,13 +31,14 @@ def plot_convergence(history, path) -> Path:
         if r["objective"] is not None and math.isfinite(r["objective"]):
             ax1.plot(r["iteration"], r["objective"], "rx")
     ax1.set(xlabel="iteration", ylabel="J (scaled)", title="objective")
-    ax2.semilogy(x, [max(it["gradient_norm"], 1e-300) for it in its], "o-")
-    ax2.set(xlabel="iteration", ylabel="|dJ/dtheta|", title="gradient norm")
+    ax2.semilogy(x, [max(it.get("projected_gradient_norm", it["gradient_norm"]), 1e-300) for it in its], "o-")
+    ax2.set(xlabel="iteration", ylabel="|P(x - grad L) - x|", title="projected gradient")
     names = ("n1", "n2", "n") if "n1" in its[0]["params"] else ("n",)
     for name in names:
         ax3.plot(x, [it["params"][name] for it in its], "o-", label=name if name != "n" or len(names) == 1 else "n_ref")
     for r in rej:
-        ax3.plot(r["iteration"], r["params"]["n"], "rx")
+        if "params" in r:
+            ax3.plot(r["iteration"], r["params"]["n"], "rx")
     ax3.set(xlabel="iteration", ylabel="exponent", title="exponents (x: rejected trials)")
     ax3.legend(fontsize=7)
     return _save(fig, path)
@@ -50,7 +51,8 @@ def plot_profiles(runs: dict, design, path) -> Path:
     r_show = max(float(res.scales.radius) * 1.5 for _, res in runs.values())
     r = np.linspace(0.0, r_show, 400)
     for label, (p, res) in runs.items():
-        shape = f"n1={p['n1']:.3g}, n2={p['n2']:.3g}, s={p['s']:.2f}" if "n1" in p else f"n={p['n']:.3g}"
+        shape = f"n1={p['n1']:.3g}, n2={p['n2']:.3g}, s={p['s']:.2f}" if "n1" in p else (
+            f"P={len(p['weights'])} weights" if "weights" in p else f"n={p['n']:.3g}")
         text = f"{label}: {shape}, {res.status}"
         ax1.plot(r * 1e3, design.profile(p, r) * 1e6, label=text)
         sc = res.scales

@@ -39,21 +39,21 @@ def test_loop_lowers_objective_and_keeps_bounds(tmp_path):
 
 
 def test_design_bounds_and_chain():
-    import jax.numpy as jnp
-
+    """The design vector is n itself in the box [1, 16] (projection, no sigmoid); the chain rule
+    through k(n) matches a central difference."""
     scene = optimize.default_scene(n=4.0)
-    for z in (-50.0, 0.0, 50.0):
-        p = DESIGN.to_physical({"n": jnp.asarray(z)}, scene)
-        assert 1.0 <= float(p["n"]) <= 16.0
-    theta = DESIGN.initial(scene)
-    assert float(DESIGN.to_physical(theta, scene)["n"]) == pytest.approx(4.0)
-    # dJ/dz for J = k: dk/dn dn/dz, checked by a central difference
-    g = DESIGN.chain(theta, scene, {"k": 1.0})["n"]
+    lo, hi = DESIGN.bounds()
+    assert list(lo) == [1.0] and list(hi) == [16.0]
+    x = DESIGN.initial(scene)
+    assert float(DESIGN.to_physical(x, scene)["n"]) == pytest.approx(4.0)
+    g = DESIGN.chain(x, scene, {"k": 1.0})[0]
     h = 1e-6
-    fd = (float(DESIGN.to_physical({"n": theta["n"] + h}, scene)["k"]) - float(DESIGN.to_physical({"n": theta["n"] - h}, scene)["k"])) / (2 * h)
+    fd = (float(DESIGN.to_physical(x + h, scene)["k"]) - float(DESIGN.to_physical(x - h, scene)["k"])) / (2 * h)
     assert float(g) == pytest.approx(fd, rel=1e-6)
     with pytest.raises(ValueError, match="normalise"):
         optimize.PowerLawDesign(vary=("n", "k"), normalise=R)
+    with pytest.raises(ValueError, match="initial exponent"):
+        DESIGN.initial(optimize.default_scene(n=0.5))
 
 
 class _FailOnce:

@@ -16,9 +16,13 @@ GRID, CONFIG = optimize.numerics(48)
 def test_profile_passes_through_point_and_bounds():
     design = optimize.TwoPowerDesign(radius=R)
     r0 = R / 5**0.5
-    for z in (-40.0, 0.0, 3.0, 40.0):
-        p = design.to_physical({"n1": jnp.asarray(z), "n2": jnp.asarray(-z), "s": jnp.asarray(z / 2)}, optimize.default_scene())
+    # the design vector (e1, e2, s) in its box; the profile takes the exponents in order (a swap
+    # moves the share with its exponent: the same f)
+    for e1, e2, share in ((1.5, 16.0, 0.0), (4.0, 2.0, 0.3), (3.0, 3.0, 1.0), (16.0, 1.5, 0.7)):
+        p = design.to_physical(jnp.asarray([e1, e2, share]), optimize.default_scene())
         assert 1.5 <= float(p["n1"]) <= float(p["n2"]) <= 16.0 and 0.0 <= float(p["s"]) <= 1.0
+        swapped = design.to_physical(jnp.asarray([e2, e1, 1.0 - share]), optimize.default_scene())
+        assert float(design.profile(p, 1e-3)) == pytest.approx(float(design.profile(swapped, 1e-3)), rel=1e-12)
         assert float(design.profile(p, r0)) == pytest.approx(R / 10, rel=1e-12)
         assert float(p["a1"]) >= 0 and float(p["a2"]) >= 0
         assert float(p["a1"] * r0 ** p["n1"] + p["a2"] * r0 ** p["n2"]) == pytest.approx(R / 10, rel=1e-12)

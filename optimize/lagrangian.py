@@ -1,0 +1,329 @@
+"""The constrained optimiser: a bound-constrained augmented Lagrangian around an optax update.
+
+Problem (x the design vector, J the scaled objective, c the scaled constraint residuals):
+
+    min J(x)   subject to   c_i(x) <= 0 (inequalities),  c_j(x) = 0 (equalities),  lo <= x <= hi
+
+Method (the bound-constrained augmented Lagrangian of Conn, Gould and Toint, with the
+Rockafellar form for the inequalities; Nocedal and Wright, section 17.4): the bounds are kept
+exactly by projection and only the general constraints go into
+
+    L_A(x; lam, mu) = J + sum_ineq [max(0, lam_i + mu c_i)^2 - lam_i^2] / (2 mu)
+                        + sum_eq  [lam_j c_j + mu c_j^2 / 2]
+
+Inner iterations: the optax update u of grad L_A (Adam, or the L-BFGS direction with an Armijo
+backtracking on the projected path), then x <- P(x + s u), P = optax.projections.projection_box,
+s = 1 halved when the trial's simulation fails. The inner problem ends when its projected
+gradient |P(x - grad L_A) - x| falls below gtol (relative, see below), its L_A changes by less
+than ftol twice, or after ``inner_steps`` iterations. Outer update: lam_i <- max(0, lam_i + mu c_i),
+lam_j <- lam_j + mu c_j; mu <- 10 mu when the violation did not fall below a quarter of the last one.
+
+KKT test at every outer update (with the updated multipliers, grad L = grad J + sum lam grad c,
+which is the inner problem's grad L_A):
+
+    stationarity  = |P(x - grad L) - x| / max(|grad J(x)|, |grad J(x0)|)   <= gtol
+    violation     = max(max_ineq c_i^+, max_eq |c_j|)                        <= ctol
+    multipliers   = min lam_i >= 0 (by construction)
+    complementarity = max_ineq |lam_i c_i|                                   <= ctol
+
+An active bound is a component at its bound whose Lagrangian gradient points out of the box;
+its bound multiplier is that gradient component (>= 0 at the lower bound, <= 0 at the upper).
+Infeasible: at an outer update with violation > ctol, the violation's own projected gradient
+(of sum c_i^+ grad c_i) vanishes relative to that gradient (<= gtol) and the violation did not
+fall: a point where no admissible move reduces the violation.
+
+This module knows nothing of the simulator: ``evaluate(x) -> Point``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+__all__ = ["Point", "Settings", "State", "solve", "make_optimizer", "augmented", "kkt", "project",
+           "OPTIMIZER_NAMES", "DEFAULT_LEARNING_RATE"]
+
+OPTIMIZER_NAMES = ("adam", "lbfgs")
+DEFAULT_LEARNING_RATE = {"adam": 0.1, "lbfgs": 0.5}
+ARMIJO = 1e-4
+MU_GROWTH = 10.0
+
+
+@dataclasses.dataclass
+class Point:
+    """An evaluation: J, grad J (d,), the residuals c (m,) and their Jacobian (m, d), status."""
+
+    f: float
+    grad: np.ndarray
+    c: np.ndarray
+    jac: np.ndarray
+    status: str = "ok"
+    message: str = ""
+    extra: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        finite = math.isfinite(self.f) and np.all(np.isfinite(self.grad)) and np.all(np.isfinite(self.c)) \
+            and np.all(np.isfinite(self.jac))
+        return bool(finite) and self.status in ("ok", "rebound", "contact")
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """optimizer: adam or lbfgs; steps: iterations of this call; inner_steps: per outer iteration;
+    gtol: relative KKT stationarity; ctol: violation and complementarity; ftol: L_A change;
+    mu0: the initial penalty; max_retries: step halvings after a failed trial."""
+
+    optimizer: str = "adam"
+    learning_rate: float | None = None
+    steps: int = 40
+    inner_steps: int = 15
+    gtol: float = 1e-3
+    ctol: float = 5e-3
+    ftol: float = 1e-5
+    mu0: float = 10.0
+    mu_max: float = 1e8
+    max_retries: int = 4
+
+    @property
+    def lr(self) -> float:
+        return DEFAULT_LEARNING_RATE[self.optimizer] if self.learning_rate is None else self.learning_rate
+
+
+@dataclasses.dataclass
+class State:
+    """Where the solver stands: the iterate and its evaluation, multipliers, penalty, counters."""
+
+    x: np.ndarray
+    point: Point
+    lam: np.ndarray
+    mu: float
+    iteration: int = 0
+    outer: int = 0
+    inner: int = 0
+    small_changes: int = 0
+    last_violation: float = math.inf
+    grad0: float = 0.0
+
+
+def make_optimizer(name: str, learning_rate: float | None = None) -> optax.GradientTransformation:
+    if name not in OPTIMIZER_NAMES:
+        raise ValueError(f"optimizer={name!r}: allowed are {', '.join(OPTIMIZER_NAMES)}")
+    lr = DEFAULT_LEARNING_RATE[name] if learning_rate is None else learning_rate
+    if not (math.isfinite(lr) and lr > 0):
+        raise ValueError(f"learning_rate={lr!r}: must be > 0")
+    if name == "adam":
+        return optax.adam(lr)
+    return optax.lbfgs(learning_rate=lr, linesearch=None)
+
+
+def project(x, lo, hi) -> np.ndarray:
+    """The box projection of x (optax.projections.projection_box)."""
+    return np.asarray(optax.projections.projection_box(jnp.asarray(x, jnp.float64), jnp.asarray(lo), jnp.asarray(hi)))
+
+
+def _weights(c, lam, mu, eq) -> np.ndarray:
+    """The multiplier estimates lam + mu c (inequalities cut at 0): grad L_A = grad J + jac^T w."""
+    w = lam + mu * c
+    return np.where(eq, w, np.maximum(w, 0.0))
+
+
+def augmented(pt: Point, lam, mu, eq) -> tuple[float, np.ndarray]:
+    """(L_A, grad L_A) at a point (module docstring)."""
+    if pt.c.size == 0:
+        return pt.f, pt.grad
+    plus = np.maximum(lam + mu * pt.c, 0.0)
+    ineq = np.sum(np.where(eq, 0.0, (plus**2 - lam**2) / (2.0 * mu)))
+    equal = np.sum(np.where(eq, lam * pt.c + 0.5 * mu * pt.c**2, 0.0))
+    return pt.f + float(ineq + equal), pt.grad + pt.jac.T @ _weights(pt.c, lam, mu, eq)
+
+
+def _pg(x, g, lo, hi) -> np.ndarray:
+    return project(x - g, lo, hi) - x
+
+
+def violation(c, eq) -> float:
+    if c.size == 0:
+        return 0.0
+    return float(np.max(np.where(eq, np.abs(c), np.maximum(c, 0.0))))
+
+
+def kkt(x, pt: Point, lam, lo, hi, eq, grad0: float, names=None) -> dict:
+    """The KKT measures at x with multipliers lam (module docstring), active bounds listed."""
+    g = pt.grad + (pt.jac.T @ lam if pt.c.size else 0.0)
+    scale = max(float(np.linalg.norm(pt.grad)), grad0, 1e-300)
+    ineq = ~eq
+    names = names or [f"x{i}" for i in range(x.size)]
+    active = []
+    for i in range(x.size):
+        if x[i] <= lo[i] and g[i] > 0:
+            active.append({"name": names[i], "side": "lower", "bound": float(lo[i]), "multiplier": float(g[i])})
+        elif x[i] >= hi[i] and g[i] < 0:
+            active.append({"name": names[i], "side": "upper", "bound": float(hi[i]), "multiplier": float(g[i])})
+    return {
+        "stationarity": float(np.linalg.norm(_pg(x, g, lo, hi))) / scale,
+        "violation": violation(pt.c, eq),
+        "min_multiplier": float(np.min(lam[ineq])) if np.any(ineq) else 0.0,
+        "complementarity": float(np.max(np.abs(lam[ineq] * pt.c[ineq]))) if np.any(ineq) else 0.0,
+        "multipliers": [float(v) for v in lam],
+        "active_bounds": active,
+    }
+
+
+def _stuck_infeasible(x, pt: Point, lo, hi, eq, gtol) -> bool:
+    """No admissible move lowers the violation: the projected gradient of sum c+ grad c vanishes."""
+    c = np.where(eq, pt.c, np.maximum(pt.c, 0.0))
+    g = pt.jac.T @ c
+    norm = float(np.linalg.norm(g))
+    return norm == 0.0 or float(np.linalg.norm(_pg(x, g, lo, hi))) <= gtol * norm
+
+
+def _direction(optimizer, name, g, opt_state, x, value):
+    xj, gj = jnp.asarray(x), jnp.asarray(g)
+    # optax mixes Python floats with its int32 step count: standard promotion, whatever the caller set
+    with jax.numpy_dtype_promotion("standard"):
+        if name == "lbfgs":
+            u, new = optimizer.update(gj, opt_state, xj, value=jnp.asarray(value), grad=gj)
+        else:
+            u, new = optimizer.update(gj, opt_state, xj)
+    return np.asarray(u, dtype=np.float64), new
+
+
+def solve(evaluate: Callable[[np.ndarray], Point], state: State, opt_state, lo, hi, eq, settings: Settings, *,
+          names=None, on_iterate: Callable[[dict, object], None] | None = None,
+          log: Callable[[str], None] | None = None) -> tuple[State, object, str]:
+    """Iterate from ``state`` for ``settings.steps`` iterations or to a stop; returns the final
+    state, the optimiser state and the stop reason. ``on_iterate(record, opt_state, state)`` gets
+    every iteration's record (with a "kkt" entry at the outer updates)."""
+    lo, hi, eq = np.asarray(lo, float), np.asarray(hi, float), np.asarray(eq, bool)
+    optimizer = make_optimizer(settings.optimizer, settings.learning_rate)
+    log = log or (lambda s: None)
+    on_iterate = on_iterate or (lambda r, o, s: None)
+    stop = "max_iterations"
+    for _ in range(settings.steps):
+        t0 = time.perf_counter()
+        x, pt = state.x, state.point
+        value, g = augmented(pt, state.lam, state.mu, eq)
+        u, new_state = _direction(optimizer, settings.optimizer, g, opt_state, x, value)
+        if settings.optimizer == "lbfgs" and not float(g @ u) < 0:  # curvature pair of a nonconvex stretch
+            new_state = optimizer.init(jnp.asarray(x))
+            u, new_state = _direction(optimizer, settings.optimizer, g, new_state, x, value)
+        scale, rejected, accepted = 1.0, [], None
+        for _attempt in range(settings.max_retries + 1):
+            trial = project(x + scale * u, lo, hi)
+            tp = evaluate(trial)
+            reason = None
+            if not tp.ok:
+                reason = f"simulation {tp.status}" + (f": {tp.message}" if tp.message else "")
+            elif settings.optimizer == "lbfgs":
+                t_value, _ = augmented(tp, state.lam, state.mu, eq)
+                if t_value > value + ARMIJO * float(g @ (trial - x)):
+                    reason = "no sufficient decrease (Armijo)"
+            if reason is None:
+                accepted = (trial, tp)
+                break
+            rejected.append({"step_scale": scale, "status": tp.status, "reason": reason, "objective": tp.f,
+                             "x": trial.tolist()})
+            log(f"iter {state.iteration + 1:3d}  rejected step (scale {scale:g}): {reason}; halving")
+            scale *= 0.5
+        state.iteration += 1
+        if accepted is None:
+            record = _record(state, settings, eq, lo, hi, 0.0, rejected, time.perf_counter() - t0, failed=True)
+            on_iterate(record, opt_state, state)
+            stop = f"step_failed: {settings.max_retries + 1} trials failed"
+            log(f"iter {state.iteration:3d}  stopping: every trial step failed")
+            break
+        state.x, state.point = accepted
+        opt_state = new_state
+        state.inner += 1
+        new_value, new_g = augmented(state.point, state.lam, state.mu, eq)
+        state.small_changes = state.small_changes + 1 if abs(new_value - value) < settings.ftol else 0
+        inner_pg = float(np.linalg.norm(_pg(state.x, new_g, lo, hi))) / max(float(np.linalg.norm(state.point.grad)),
+                                                                             state.grad0, 1e-300)
+        inner_done = inner_pg <= settings.gtol or state.small_changes >= 2 or state.inner >= settings.inner_steps
+        record = _record(state, settings, eq, lo, hi, scale, rejected, time.perf_counter() - t0)
+        done = False
+        if inner_done:
+            done, stop_now, fresh = _outer_update(state, record, lo, hi, eq, settings, optimizer, names)
+            opt_state = opt_state if fresh is None else fresh
+            if done:
+                stop = _stop_text(stop_now, record["kkt"])
+        on_iterate(record, opt_state, state)
+        if done:
+            break
+    return state, opt_state, stop
+
+
+def _outer_update(state: State, record: dict, lo, hi, eq, settings: Settings, optimizer, names):
+    """Multipliers and penalty after an inner problem; the KKT record; whether to stop."""
+    pt = state.point
+    lam = _weights(pt.c, state.lam, state.mu, eq) if pt.c.size else state.lam
+    measures = kkt(state.x, pt, lam, lo, hi, eq, state.grad0, names)
+    measures.update(outer=state.outer, penalty=state.mu)
+    record["kkt"] = measures
+    viol = measures["violation"]
+    ok = measures["stationarity"] <= settings.gtol and viol <= settings.ctol and measures["complementarity"] <= settings.ctol
+    stop = None
+    if ok:
+        stop = "kkt"
+    elif pt.c.size == 0 and state.small_changes >= 2:
+        stop = "converged: objective change below ftol twice (stationarity {:.2g})".format(measures["stationarity"])
+    elif viol > settings.ctol and viol >= 0.99 * state.last_violation and _stuck_infeasible(state.x, pt, lo, hi, eq, settings.gtol):
+        stop = "infeasible"
+    elif viol > settings.ctol and state.mu >= settings.mu_max:
+        stop = "infeasible"
+    if stop is None or stop == "kkt" or stop.startswith("converged"):
+        if viol > 0.25 * state.last_violation and viol > settings.ctol:
+            state.mu = min(state.mu * MU_GROWTH, settings.mu_max)
+    state.last_violation = viol
+    state.lam = lam
+    state.outer += 1
+    state.inner = 0
+    state.small_changes = 0
+    opt_state = None
+    if settings.optimizer == "lbfgs":  # its memory belongs to the last inner problem
+        opt_state = optimizer.init(jnp.asarray(state.x))
+    record["lagrange"] = {"multipliers": [float(v) for v in state.lam], "penalty": state.mu}
+    return stop is not None, stop, opt_state
+
+
+def _stop_text(stop: str, measures: dict) -> str:
+    """The stop reason: a KKT point says which bounds are active (a bound is not a stationary point)."""
+    if stop != "kkt":
+        return stop
+    text = f"stationarity {measures['stationarity']:.2g}, violation {measures['violation']:.2g}"
+    if measures["active_bounds"]:
+        bounds = ", ".join(f"{b['name']} at its {b['side']} bound {b['bound']:g} (multiplier {b['multiplier']:+.3g})"
+                           for b in measures["active_bounds"])
+        return f"kkt: KKT point with active bounds: {bounds}; {text}"
+    return f"converged: KKT point ({text})"
+
+
+def _record(state: State, settings: Settings, eq, lo, hi, scale, rejected, wall_s, failed=False) -> dict:
+    pt = state.point
+    value, g = augmented(pt, state.lam, state.mu, eq)
+    return {
+        "iteration": state.iteration,
+        "outer": state.outer,
+        "inner": state.inner,
+        "objective": float("nan") if failed else pt.f,
+        "lagrangian": float("nan") if failed else value,
+        "x": state.x.tolist(),
+        "gradient": g.tolist(),
+        "gradient_norm": float(np.linalg.norm(g)),
+        "projected_gradient_norm": float(np.linalg.norm(_pg(state.x, g, lo, hi))),
+        "residuals": pt.c.tolist(),
+        "multipliers": state.lam.tolist(),
+        "penalty": state.mu,
+        "status": "step_failed" if failed else pt.status,
+        "step_scale": scale,
+        "rejected": rejected,
+        "wall_s": wall_s,
+    }

@@ -1,0 +1,130 @@
+"""The constrained optimiser: the augmented Lagrangian reaches the known KKT point of a small
+analytic problem, an active bound is reported as active with the sign of its multiplier,
+constraints parse or are refused by name, value_and_grad_many equals value_and_grad, and one
+CLI run with a constraint writes its KKT record (32 cells)."""
+
+import contextlib
+import io
+import json
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import ehl_jax
+from optimize.cli import main
+from optimize.lagrangian import Point, Settings, State, make_optimizer, solve
+from optimize.problem import parse_constraint
+
+
+def _quadratic(x):
+    """J = (x0 - 2)^2 + (x1 - 1)^2 with x0 + x1 <= 2: KKT point (1.5, 0.5), lambda = 1."""
+    f = (x[0] - 2.0) ** 2 + (x[1] - 1.0) ** 2
+    return Point(f, np.array([2 * (x[0] - 2.0), 2 * (x[1] - 1.0)]), np.array([x[0] + x[1] - 2.0]), np.array([[1.0, 1.0]]))
+
+
+def _solve(evaluate, x0, lo, hi, eq, optimizer, lr, steps=300):
+    pt = evaluate(x0)
+    state = State(x0, pt, np.zeros(pt.c.size), 10.0, grad0=float(np.linalg.norm(pt.grad)))
+    settings = Settings(optimizer=optimizer, learning_rate=lr, steps=steps, inner_steps=50)
+    records = []
+    state, _, stop = solve(evaluate, state, make_optimizer(optimizer, lr).init(jnp.asarray(x0)), lo, hi, eq, settings,
+                           on_iterate=lambda r, o, s: records.append(r))
+    return state, stop, records
+
+
+@pytest.mark.parametrize("optimizer, lr", [("lbfgs", 1.0), ("adam", 0.05)])
+def test_augmented_lagrangian_reaches_known_kkt_point(optimizer, lr):
+    state, stop, records = _solve(_quadratic, np.zeros(2), np.zeros(2), np.full(2, 10.0), np.array([False]), optimizer, lr)
+    assert stop.startswith("converged: KKT point")
+    # the KKT test stops at stationarity 1e-3 and violation 5e-3 (relative): x within a few 1e-3
+    assert state.x == pytest.approx([1.5, 0.5], abs=3e-3)
+    assert state.lam[0] == pytest.approx(1.0, abs=1e-2)
+    kkt = [r["kkt"] for r in records if "kkt" in r]
+    assert kkt and kkt[-1]["stationarity"] <= 1e-3 and kkt[-1]["violation"] <= 5e-3
+    assert all(k["min_multiplier"] >= 0 for k in kkt)
+
+
+def test_active_bound_is_reported_with_its_multiplier():
+    """J = (x0 + 1)^2 + (x1 - 1)^2 on x >= 0: x0 = 0 is an active lower bound, dJ/dx0 = +2 > 0."""
+    def evaluate(x):
+        return Point((x[0] + 1) ** 2 + (x[1] - 1) ** 2, np.array([2 * (x[0] + 1), 2 * (x[1] - 1)]), np.zeros(0),
+                     np.zeros((0, 2)))
+
+    state, stop, records = _solve(evaluate, np.array([1.0, 0.0]), np.zeros(2), np.full(2, 10.0), np.zeros(0, bool),
+                                  "lbfgs", 1.0, steps=50)
+    assert stop.startswith("kkt: KKT point with active bounds: x0 at its lower bound 0")
+    active = records[-1]["kkt"]["active_bounds"]
+    assert [b["name"] for b in active] == ["x0"] and active[0]["side"] == "lower"
+    assert active[0]["multiplier"] == pytest.approx(2.0, rel=1e-6)
+    assert state.x == pytest.approx([0.0, 1.0], abs=1e-6)
+
+
+def test_infeasible_cap_is_named():
+    """x0 + x1 <= -1 on x >= 0: no admissible point; the solver says infeasible, not converged."""
+    def evaluate(x):
+        return Point(float(x @ x), 2 * x, np.array([x[0] + x[1] + 1.0]), np.array([[1.0, 1.0]]))
+
+    _, stop, _ = _solve(evaluate, np.array([1.0, 1.0]), np.zeros(2), np.full(2, 10.0), np.array([False]), "lbfgs", 1.0)
+    assert stop == "infeasible"
+
+
+@pytest.mark.parametrize("text, message", [
+    ("p_peak<75e3", "expected NAME<=LEVEL"),
+    ("p_max<=75e3", "unknown observable"),
+    ("p_peak<=abc", "not a number"),
+    ("p_peak<=-1", "level must be a number > 0"),
+])
+def test_constraint_parsing_errors(text, message):
+    with pytest.raises(ValueError, match=message):
+        parse_constraint(text)
+    con = parse_constraint(" p_peak >= 5e4 ")
+    assert (con.name, con.sense, con.level) == ("p_peak", ">=", 5e4)
+    assert con.residual(6e4) == pytest.approx(-0.2) and con.residual(4e4) == pytest.approx(0.2)
+
+
+@pytest.mark.slow  # two compilations (about 45 s on a shared machine)
+def test_value_and_grad_many_equals_single_calls():
+    scene = ehl_jax.scenes.default_scene(2.0)
+    grid = ehl_jax.GridConfig(n_cells=32)
+    names = ("p_peak_physical", "tip_volume_physical")
+    many = ehl_jax.value_and_grad_many(names, scene, ("n", "k"), grid=grid)
+    for name, result in zip(names, many):
+        one = ehl_jax.value_and_grad(name, scene, ("n", "k"), grid=grid)
+        # the same solve and the same forward-mode tangents: equal to rounding
+        assert result.value == pytest.approx(one.value, rel=1e-12)
+        assert result.gradient["n"] == pytest.approx(one.gradient["n"], rel=1e-10)
+
+
+def _cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_cli_constraint_end_to_end(tmp_path):
+    out = tmp_path / "con"
+    code, text, err = _cli(["--constraint", "p_peak<=60e3", "--n", "2", "--n-min", "1.5", "--n-max", "6", "--grid", "32",
+                            "--steps", "3", "--inner-steps", "2", "--no-plots", "--out", str(out)])
+    assert code == 0, err
+    history = json.loads((out / "history.json").read_text())
+    assert len(history) == 4
+    # p_peak at n = 2 is 75 kPa (docs/design.md): the cap is violated at the start, residual 0.25
+    assert history[0]["constraints"]["p_peak<=60000"] == pytest.approx(75e3, rel=2e-2)
+    assert history[0]["residuals"][0] == pytest.approx(history[0]["constraints"]["p_peak<=60000"] / 60e3 - 1, rel=1e-12)
+    kkt = [it["kkt"] for it in history if "kkt" in it]
+    assert kkt and all(k["min_multiplier"] >= 0 for k in kkt) and kkt[0]["multipliers"][0] > 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["constraints"] == ["p_peak<=60000"] and "active_bounds" in summary
+
+
+def test_cli_infeasible_and_bad_input(tmp_path):
+    code, _, err = _cli(["--constraint", "p_peak<=1", "--n", "5.5", "--n-min", "1.5", "--n-max", "6", "--grid", "32",
+                         "--steps", "8", "--lr", "0.5", "--inner-steps", "2", "--no-plots", "--out", str(tmp_path / "inf")])
+    assert code == 1 and "constraint p_peak<=1 cannot be met: the lowest p_peak found is" in err
+    for argv, message in ((["--constraint", "p_max<=1"], "unknown observable"), (["--roughness", "0"], "--roughness"),
+                          (["--profile", "bernstein:1"], "P >= 2"), (["--profile", "bernstein:3", "--start", "nan"], "--start")):
+        code, _, err = _cli(argv + ["--steps", "0", "--out", str(tmp_path / "bad")])
+        assert code == 2 and message in err, err
+        assert not (tmp_path / "bad").exists()
