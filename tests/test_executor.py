@@ -211,7 +211,8 @@ def test_a_store_of_another_sweep_is_refused_and_left_intact(serial, capsys):
     [
         (["--workers", "0"], "--workers 0: must be a positive integer"),
         (["--workers", "2", "--scheduler", "tcp://127.0.0.1:9"], "--workers and --scheduler: give one"),
-        (["--batch", "--workers", "2"], "--batch (or --batch-size) and --workers"),
+        (["--batch", "--workers", "2"], "--batch and --workers: --batch runs in this process"),
+        (["--batch-size", "2", "--workers", "2", "--bounce"], "--bounce and --batch-size"),
         (["--timeout", "0"], "--timeout 0: must be a positive number"),
         (["--n", "nan"], "--n[0]=nan: must be finite"),
     ],
@@ -308,3 +309,21 @@ def test_cli_rejects_bad_physical_sweeps(flags, message, tmp_path, capsys):
     code = main(["sweep", *flags, "--no-cache", "--out", str(out)])
     assert code == 2 and message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_vmapped_batches_inside_the_workers_agree_with_the_serial_loop(executor, serial, tmp_path, capsys):
+    """--batch-size with a cluster: tasks of 4 scenes, each one vmapped solve in a worker. The
+    batch is the same method as the unbatched solve but not the same floating-point program:
+    rows agree to 1e-9 relative (measured 2.6e-11 at 32 cells), statuses and step counts exactly."""
+    reference = serial[1]
+    argv = [*CLI_SWEEP, "--batch-size", "4", "--scheduler", executor.client.scheduler.address, "--no-cache",
+            "--out", str(tmp_path)]
+    assert main(argv) == 0 and "rebound: 6; 6 computed" in capsys.readouterr().out
+    ds = open_sweep(tmp_path / "sweep.zarr")
+    assert np.array_equal(ds.status.values, reference.status.values)
+    assert np.array_equal(ds.steps_accepted.values, reference.steps_accepted.values)
+    for name in ("bubble_volume", "h_min", "t_end", "dimple_depth"):
+        np.testing.assert_allclose(ds[name].values, reference[name].values, rtol=1e-9, err_msg=name)
+    with pytest.raises(ValueError, match="batch_size with bounce=True"):
+        run_sweep(EXPONENTS, STOKES, tmp_path / "b.zarr", grid=GRID, executor=LocalExecutor(), bounce=True,
+                  batch_size=2)

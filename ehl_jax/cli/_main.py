@@ -787,7 +787,9 @@ def _add_sweep(sub) -> None:
                           "bounce_status, ...; not with --batch)")
     run.add_argument("--batch", action="store_true",
                      help="vmapped batches in this process instead of Dask (no store, no restart)")
-    run.add_argument("--batch-size", type=int, metavar="B", help="scenes per vmapped solve (default all; implies --batch)")
+    run.add_argument("--batch-size", type=int, metavar="B",
+                     help="scenes per vmapped solve (default all; implies --batch); with --workers or --scheduler, "
+                          "tasks of B scenes solved as one vmapped batch inside each worker (for accelerators)")
     p.add_argument("--out", default="runs/sweep", metavar="DIR", help="output folder (default runs/sweep)")
     _add_cache_flag(p)
     p.set_defaults(func=_cmd_sweep)
@@ -863,14 +865,22 @@ def _sweep_material(args) -> dict | None:
 
 def _check_execution(args) -> None:
     """--workers, --scheduler, --timeout and --batch together; ValueError naming the flag."""
-    args.batch = args.batch or args.batch_size is not None
+    on_dask = args.workers is not None or args.scheduler is not None
+    if args.batch_size is not None and on_dask and not args.batch:
+        args.worker_batch = args.batch_size  # vmapped batches inside the Dask workers
+    else:
+        args.worker_batch = None
+        args.batch = args.batch or args.batch_size is not None
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers {args.workers}: must be a positive integer")
     if args.workers is not None and args.scheduler is not None:
         raise ValueError("--workers and --scheduler: give one (the cluster at the scheduler has its own workers)")
-    if args.batch and (args.workers is not None or args.scheduler is not None):
+    if args.batch and on_dask:
         flag = "--workers" if args.workers is not None else "--scheduler"
-        raise ValueError(f"--batch (or --batch-size) and {flag}: the batch runs in this process; give one")
+        raise ValueError(f"--batch and {flag}: --batch runs in this process; give one (or --batch-size B with "
+                         f"{flag} for vmapped batches of B scenes inside the workers)")
+    if args.worker_batch is not None and getattr(args, "bounce", False):
+        raise ValueError("--bounce and --batch-size: the bounce sweep runs one task per scene; drop --batch-size")
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
         raise ValueError(f"--timeout {args.timeout:g}: must be a positive number of seconds")
     if args.batch and getattr(args, "bounce", False):
@@ -949,7 +959,7 @@ def _cmd_sweep_dask(args, exponents, stokes, grid, config) -> int:
                                         executor=executor, progress=not args.no_progress, bounce=args.bounce)
         else:
             report = run_sweep(exponents, stokes, store, grid=grid, config=config, executor=executor,
-                               progress=not args.no_progress, bounce=args.bounce)
+                               progress=not args.no_progress, bounce=args.bounce, batch_size=args.worker_batch)
     except KeyboardInterrupt:
         print(f"interrupted: the finished rows are kept in {store}; run the same command again to finish",
               file=sys.stderr)

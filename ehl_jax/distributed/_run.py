@@ -19,7 +19,8 @@ from .._solve import SolverConfig
 from .._sweep import check_exponents, check_stokes_numbers
 from ._deps import extra_versions, require
 from ._store import SweepStore
-from ._tasks import MATERIAL_FIELDS, dimensionless_scene, physical_scene, scene_of, settings_of, solve_scene
+from ._tasks import (MATERIAL_FIELDS, dimensionless_scene, physical_scene, scene_of, settings_of, solve_scene,
+                     solve_scene_batch)
 
 __all__ = ["SweepReport", "run_sweep", "run_physical_sweep", "summary_table", "write_outputs"]
 
@@ -93,9 +94,16 @@ def run_sweep(
     progress: bool = True,
     on_row=None,
     bounce: bool = False,
+    batch_size: int | None = None,
 ) -> SweepReport:
     """Run every (n, St) pair of ``exponents`` x ``stokes_numbers`` (dimensionless), one task per
     scene, and write each scene's row to the zarr store ``store`` as it finishes.
+
+    batch_size: instead, tasks of ``batch_size`` scenes each, solved as one vmapped batch in the
+    worker (``solve_scene_batch``: where a worker has an accelerator; on a CPU the batch was
+    measured slower than one by one). Scenes of similar St share a batch. Rows then agree with
+    the serial loop to about 1e-10 relative, not bit for bit; the batch size is part of the
+    store's settings. Not with ``bounce``.
 
     executor: a ``DaskExecutor`` or ``LocalExecutor`` (or anything with their ``as_completed``);
     default a ``DaskExecutor(workers, scheduler=scheduler)``, started and closed here. A store
@@ -112,12 +120,18 @@ def run_sweep(
     discretise(grid, exponents[0], stokes_numbers[0])  # a bad grid fails here
     kind = "bounce" if bounce else "dimensionless"
     sweep_settings = {"kind": kind, "n": exponents, "St": stokes_numbers}
+    if batch_size is not None:
+        if bounce:
+            raise ValueError("batch_size with bounce=True: the bounce sweep runs one task per scene")
+        from .._checks import check_count
+
+        sweep_settings["batch_size"] = check_count("batch_size", batch_size)
 
     def spec(i, j):
         return dimensionless_scene(exponents[i], stokes_numbers[j], kind)
 
     return _run(exponents, "St", stokes_numbers, spec, sweep_settings, store, grid, config, executor, workers,
-                scheduler, progress, on_row)
+                scheduler, progress, on_row, batch_size)
 
 
 def run_physical_sweep(
@@ -189,7 +203,7 @@ def check_material(material: dict | None) -> dict:
 
 
 def _run(exponents, second, values, spec, sweep_settings, store, grid, config, executor, workers, scheduler,
-         progress, on_row) -> SweepReport:
+         progress, on_row, batch_size=None) -> SweepReport:
     """The sweep over n x ``second`` (St or V0) of scene specs ``spec(i, j)``."""
     settings = settings_of(grid, config)
     sweep_settings = {**sweep_settings, **settings}
@@ -210,7 +224,11 @@ def _run(exponents, second, values, spec, sweep_settings, store, grid, config, e
             # the costly scenes first (the step count grows with St, then n): a shorter tail
             priorities = [sorted(values).index(values[j]) for _, j in pending]
             with _progress(scenes, scenes - len(pending), progress) as bar:
-                scene_s = _drain(executor, specs, settings, priorities, pending, store, bar, on_row)
+                if batch_size is None:
+                    scene_s = _drain(executor, specs, settings, priorities, pending, store, bar, on_row)
+                else:
+                    scene_s = _drain_batches(executor, specs, settings, priorities, pending, store, bar, on_row,
+                                             batch_size)
     finally:
         if owned and executor is not None:
             executor.close()
@@ -229,6 +247,25 @@ def _drain(executor, specs, settings, priorities, pending, store, bar, on_row) -
             bar.update(1)
             if on_row is not None:
                 on_row(row)
+    return total
+
+
+def _drain_batches(executor, specs, settings, priorities, pending, store, bar, on_row, batch_size) -> float:
+    """As ``_drain``, with tasks of ``batch_size`` scenes of similar St (one vmapped solve each)."""
+    order = sorted(range(len(specs)), key=lambda k: (specs[k]["St"], specs[k]["n"]))
+    groups = [order[start : start + batch_size] for start in range(0, len(order), batch_size)]
+    batches = [[specs[k] for k in group] for group in groups]
+    batch_priorities = [max(priorities[k] for k in group) for group in groups]
+    total = 0.0
+    with contextlib.closing(executor.as_completed(solve_scene_batch, batches, settings,
+                                                  priorities=batch_priorities)) as finished:
+        for position, rows in finished:
+            for k, row in zip(groups[position], rows):
+                store.write(*pending[k], row)
+                total += row["wall_s"]
+                bar.update(1)
+                if on_row is not None:
+                    on_row(row)
     return total
 
 

@@ -18,7 +18,7 @@ import json
 import time
 
 __all__ = ["SCENE_KINDS", "MATERIAL_FIELDS", "dimensionless_scene", "physical_scene", "row_of", "settings_of",
-           "configs_of", "solve_scene", "register_pickling"]
+           "configs_of", "solve_scene", "solve_scene_batch", "register_pickling"]
 
 # the keywords of ehl_jax.default_scene that a physical sweep's material may give (SI units)
 MATERIAL_FIELDS = ("radius", "young", "poisson", "density", "viscosity", "mass", "e_star")
@@ -160,6 +160,27 @@ def solve_scene(spec: dict, settings: dict) -> dict:
     row = row_of(run(spec, grid, config), scene)
     row["wall_s"] = time.perf_counter() - start
     return row
+
+
+def solve_scene_batch(specs: list, settings: dict) -> list[dict]:
+    """Run dimensionless approach scenes as one vmapped batch (``ehl_jax.sweep``'s batch, for a
+    worker with an accelerator): their rows (``row_of``), each with ``wall_s`` the batch's time
+    divided by its width. The batch's numbers agree with the unbatched solve's to about 1e-10
+    relative, not bit for bit (docs/distributed.md)."""
+    from .._discretise import discretise
+    from .._sweep import _run_batch
+
+    import jax
+
+    if any(spec["kind"] != "dimensionless" for spec in specs):
+        kinds = sorted({spec["kind"] for spec in specs})
+        raise ValueError(f"scene kinds {kinds}: a vmapped batch runs dimensionless approach scenes only")
+    grid, config = configs_of(settings)
+    start = time.perf_counter()
+    scenes = [(spec["n"], spec["St"], discretise(grid, spec["n"], spec["St"])) for spec in specs]
+    results = _run_batch(scenes, len(scenes), config, jax.local_devices()[:1])
+    share = (time.perf_counter() - start) / len(specs)
+    return [{**row_of(result), "wall_s": share} for result in results]
 
 
 def _stepsize_tol():
