@@ -38,10 +38,11 @@ from ._simulate import check_scene
 from ._smooth import Smoothing
 from ._solve import SolverConfig, solve, traced_config
 from ._status import BOUNCE_SUCCESSES, Status
+from ._types import Array, Float
 
 __all__ = ["DimensionlessScene", "GradientResult", "OBJECTIVES", "BOUNCE_OBJECTIVES", "bounce_for", "SCENE_FIELDS", "DIMENSIONLESS_FIELDS",
            "value_and_grad", "value_and_grad_many", "value_and_grad_dimensionless", "gradient_config", "objective_function", "parameter_path",
-           "objective_value", "contact_threshold_of"]
+           "objective_value", "contact_threshold_of", "ProfileSensitivity", "profile_sensitivity"]
 
 SCENE_FIELDS = ("n", "k", "approach_speed", "mass", "e_star", "viscosity")
 DIMENSIONLESS_FIELDS = ("n", "stokes")
@@ -365,6 +366,83 @@ def value_and_grad_many(
                                               gradient_config(config), smoothing, threshold)
     values = np.asarray(values)
     return tuple(_package(values[i], {name: grads[name][i] for name in names}, status) for i in range(len(objectives)))
+
+
+class ProfileSensitivity(eqx.Module):
+    """dJ/df of an objective J with respect to the tip height f on the cells (docs/model.md
+    section 12), at fixed scales, grid and kernel.
+
+    r [m]: the cell centres; gradient [J/m]: dJ/df_i, the change of J per metre of height
+    added at cell i alone; outer [J/m]: dJ/df(R_out), the height at the domain's edge (it sets
+    the outer gap and the tip volume); density [J/m^3]: dJ/df_i / (2 pi w_i), w_i = int r dr of
+    the ring, so that dJ = int density(r) df(r) 2 pi r dr does not depend on the grid. A failed
+    run gives NaN with its status.
+    """
+
+    r: Float[Array, " cells"]
+    gradient: Float[Array, " cells"]
+    outer: float
+    density: Float[Array, " cells"]
+    value: float
+    status: str
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return bool(np.isfinite(self.value)) and bool(np.all(np.isfinite(np.asarray(self.gradient))))
+
+
+@eqx.filter_jit
+def _height_gradient(objective, scene, model, config, smoothing, threshold):
+    sc = scales(scene)
+    threshold = DEFAULT_CONTACT_THRESHOLD if threshold is None else threshold / sc.height
+    base = profile_forcing(model, scene.profile, sc.stokes, sc)
+    n_ref = scene.profile.reference_exponent
+
+    def fn(delta):  # delta [m]: a height added on the cells and at R_out; the scales stay
+        forcing = eqx.tree_at(lambda f: (f.profile, f.profile_out), base,
+                              (base.profile + delta["cells"] / sc.height, base.profile_out + delta["outer"] / sc.height))
+        trajectory = solve(forcing, model, config)
+        return objective(observe(trajectory, forcing, model, sc, smoothing, threshold, n_ref)), trajectory.status
+
+    zero = {"cells": jnp.zeros_like(base.profile), "outer": jnp.zeros_like(base.profile_out)}
+    return _differentiate(fn, zero, _forward(config))
+
+
+def profile_sensitivity(
+    objective,
+    scene: Scene,
+    *,
+    config: SolverConfig | None = None,
+    grid: GridConfig | None = None,
+    model: Discretisation | None = None,
+    smoothing: Smoothing = Smoothing(),
+    contact_threshold: float | None = None,
+    roughness: float | None = None,
+) -> ProfileSensitivity:
+    """The gradient of ``objective`` (as in ``value_and_grad``) with respect to the profile's
+    height at every cell of a physical ``scene``: the forcing's profile array f_i / H is
+    perturbed by delta_i / H, delta in metres, with the scales (set by the profile's reference
+    power law) held, and differentiated through the solve. Reverse mode unless the
+    configuration's adjoint is ``ForwardMode`` (default: ``RecursiveCheckpointAdjoint``, one
+    backward pass for all cells). For a profile whose reference law does not move with its
+    parameters (e.g. ``BernsteinProfile``), dJ/dtheta = sum_i gradient_i df(r_i)/dtheta +
+    outer df(R_out)/dtheta: the chain rule through this map gives the parameter gradient."""
+    if not isinstance(scene, Scene):
+        raise ValueError("scene: the profile sensitivity is in metres; it needs a physical Scene")
+    contact_threshold = contact_threshold_of(scene, contact_threshold, roughness)
+    config = SolverConfig() if config is None else config
+    check_config(config)
+    model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
+    scene = _as_arrays(scene)
+    value, grads, status = _height_gradient(objective_function(objective), scene, model, traced_config(config),
+                                            smoothing, threshold)
+    result = _package(value, grads, status)
+    cells = np.asarray(result.gradient["cells"], dtype=np.float64)
+    sc = scales(scene)
+    area = 2.0 * np.pi * np.asarray(model.grid.weights) * float(sc.radius) ** 2
+    return ProfileSensitivity(np.asarray(model.grid.centres) * float(sc.radius), cells, float(result.gradient["outer"]),
+                              cells / area, result.value, result.status, result.message)
 
 
 def _check_inputs(scene, wrt, config, grid, model) -> None:

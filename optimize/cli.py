@@ -41,6 +41,7 @@ DEFAULTS = dict(radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscos
 DEFAULT_OUT = "runs/optimize"
 FAMILIES = ("power-law", "two-power")
 HOLDS = ("point", "footprint", "volume")  # optimize.problem.HOLDS
+CROSS_CHECKS = ("slsqp",)  # optimize.crosscheck.CROSS_CHECKS
 
 
 class _UsageError(Exception):
@@ -115,7 +116,25 @@ def build_parser() -> argparse.ArgumentParser:
     loop.add_argument("--uniform", action="store_true", help="uniform grid (default clustered)")
     loop.add_argument("--rtol", type=float, default=None, help="solver rtol (default 1e-5)")
     loop.add_argument("--atol", type=float, default=None, help="solver atol (default 1e-5)")
-    loop.add_argument("--no-plots", action="store_true", help="skip convergence.png and profiles.png")
+    loop.add_argument("--no-plots", action="store_true", help="skip the figures (convergence, profiles, sensitivity)")
+    post = p.add_argument_group("outputs of a finished run")
+    post.add_argument("--cross-check", choices=CROSS_CHECKS, default=None,
+                      help="slsqp: solve the same problem with scipy SLSQP on the same exact gradients from the same "
+                           "start; both optima, their distance and KKT numbers in best.json and summary.json")
+    post.add_argument("--no-verify", action="store_true",
+                      help="skip the re-run of the best design on --verify-cells cells at rtol 1e-7")
+    post.add_argument("--verify-cells", type=int, default=400, metavar="N",
+                      help="cells of the verification re-run (default 400)")
+    post.add_argument("--no-sensitivity", action="store_true",
+                      help="skip the sensitivity map dJ/df(r) (sensitivity.csv, sensitivity.png)")
+    post.add_argument("--starts", type=int, default=1, metavar="K",
+                      help="K starts spread over the box (a Halton design; the first is the given start), one run "
+                           "folder each under --out, the spread of the optima in multistart.json (default 1)")
+    post.add_argument("--pareto", default=None, metavar="NAME:L1,L2,...",
+                      help="epsilon-constraint sweep: one run per level of the constraint NAME<=L (e.g. "
+                           "p_peak:50e3,75e3,100e3), pareto.json and pareto.png under --out")
+    post.add_argument("--workers", type=int, default=None, metavar="K",
+                      help="run the starts or levels on a local Dask cluster of K workers (default: serially here)")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"run folder (default {DEFAULT_OUT})")
     p.add_argument("--resume", action="store_true", help="continue the run in --out for --steps more iterations")
     p.add_argument("--no-cache", action="store_true",
@@ -313,6 +332,12 @@ def _check_loop(args) -> None:
     check_count("--steps", args.steps, minimum=0)
     check_count("--max-retries", args.max_retries, minimum=0)
     check_count("--grid", args.grid, minimum=16)
+    check_count("--verify-cells", args.verify_cells, minimum=16)
+    check_count("--starts", args.starts, minimum=1)
+    if args.cross_check not in (None, *CROSS_CHECKS):
+        raise ValueError(f"--cross-check={args.cross_check!r}: allowed are {', '.join(CROSS_CHECKS)}")
+    if args.workers is not None:
+        check_count("--workers", args.workers, minimum=1)
 
 
 def _setup(args):
@@ -393,13 +418,17 @@ def main(argv=None) -> int:
 
         from .loop import resume, run
 
+        from .loop import Outputs
+
+        outputs = Outputs(cross_check=args.cross_check, verify_cells=None if args.no_verify else args.verify_cells,
+                          sensitivity=not args.no_sensitivity, plots=not args.no_plots)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
             if args.resume:
                 from ehl_jax._checks import check_count
 
                 history = resume(args.out, steps=check_count("--steps", args.steps, minimum=0),
-                                 plots=not args.no_plots)
+                                 plots=not args.no_plots, outputs=outputs)
             else:
                 design, objective, scene, grid, config, constraints = _setup(args)
                 print(_describe(scene))
@@ -414,7 +443,7 @@ def main(argv=None) -> int:
                 history = run(design, objective, scene, args.optimizer, constraints=constraints, hold=args.hold,
                               learning_rate=args.lr, steps=args.steps, inner_steps=args.inner_steps, ftol=args.ftol,
                               gtol=args.gtol, ctol=args.ctol, max_retries=args.max_retries, grid=grid, config=config,
-                              out=args.out, plots=not args.no_plots)
+                              out=args.out, plots=not args.no_plots, outputs=outputs)
     except (ValueError, OSError) as exc:  # OSError: the run folder could not be written
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -424,8 +453,10 @@ def main(argv=None) -> int:
           f"{describe(best['params'])} (iteration {best['iteration']}); {len(history.iterates) - 1} iterations; "
           f"wall {time.perf_counter() - started:.1f} s")
     print(f"stop: {history.stop_reason}")
-    print(f"wrote {history.out}/config.json, history.json, best.json, summary.json"
-          + ("" if args.no_plots else ", convergence.png, profiles.png"))
+    print(f"wrote {history.out}/config.json, history.json, best.json, summary.json, profile.csv"
+          + ("" if args.no_sensitivity else ", sensitivity.csv")
+          + ("" if args.no_plots else ", convergence.png, profiles.png")
+          + ("" if args.no_plots or args.no_sensitivity else ", sensitivity.png"))
     if history.infeasible:
         print(f"error: {history.stop_reason}", file=sys.stderr)
     return 1 if history.stop_reason.startswith(("step_failed", "infeasible")) else 0

@@ -47,11 +47,12 @@ from ehl_jax.io import atomic_dir, check_writable_dir, scene_to_settings, versio
 from ehl_jax.io import jsonable as _jsonable
 
 from .design import AbstractDesign, design_from_dict
-from .lagrangian import DEFAULT_LEARNING_RATE, OPTIMIZER_NAMES, Point, Settings, State, kkt, make_optimizer, solve
+from .lagrangian import DEFAULT_LEARNING_RATE, OPTIMIZER_NAMES, Point, Settings, State, _weights, kkt, make_optimizer, solve
 from .objectives import Objective
 from .problem import HOLDS, Constraint, Problem
 
-__all__ = ["History", "run", "resume", "make_optimizer", "OPTIMIZER_NAMES", "numerics", "problem_of"]
+__all__ = ["History", "Outputs", "run", "resume", "make_optimizer", "OPTIMIZER_NAMES", "numerics", "problem_of", "best_kkt",
+           "cross_check"]
 
 
 @dataclasses.dataclass
@@ -318,6 +319,7 @@ def run(
     out=None,
     plots: bool = True,
     log: Callable[[str], None] | None = print,
+    outputs: "Outputs | None" = None,
 ) -> History:
     """Minimise ``objective`` over ``design`` from the design of ``scene``, under ``constraints``
     (``problem.Constraint``s) and the held quantity ``hold`` (see ``problem_of``).
@@ -327,7 +329,9 @@ def run(
     violation and complementarity; inner_steps: iterations per outer (multiplier) update. grid,
     config: ehl_jax GridConfig and SolverConfig (default: 100 clustered cells, default
     tolerances). out: a run folder (written as the run goes; must not hold a previous run: use
-    ``resume``). Returns the History.
+    ``resume``). outputs: what the finished run adds (``Outputs``: the SLSQP cross-check, the
+    fine re-run, the sensitivity map; default: the sensitivity map and ``plots``). Returns the
+    History.
     """
     from ehl_jax._checks import check_count, check_positive
 
@@ -379,7 +383,7 @@ def run(
             _write_json(tmp / "config.json", _config_dict(problem, optimizer, lr, settings, {"hold": hold}))
             _persist(tmp, iterates, opt_state, problem.equality, ctol)
     history = _loop(problem, settings, state, opt_state, out=out, log=log, iterates=iterates, started=started, ctol=ctol)
-    _finish(history, plots, log)
+    _finish(history, plots, log, outputs)
     return history
 
 
@@ -396,7 +400,8 @@ def _check_start(design, x0, scene) -> None:
         raise ValueError(f"start profile: not monotone, it falls after r = {r[i]:.3g} m (check the start values)")
 
 
-def resume(out, steps: int = 10, *, plots: bool = True, log: Callable[[str], None] | None = print) -> History:
+def resume(out, steps: int = 10, *, plots: bool = True, log: Callable[[str], None] | None = print,
+           outputs: "Outputs | None" = None) -> History:
     """Continue the run in folder ``out`` for ``steps`` more iterations (same design,
     objective references, constraints, scene, optimiser and numerics; the optimiser state is
     restored from optimizer_state.npz, or re-initialised at the last iterate if it does not fit)."""
@@ -438,8 +443,21 @@ def resume(out, steps: int = 10, *, plots: bool = True, log: Callable[[str], Non
     log(f"resume {out}: {len(iterates) - 1} iterations so far, continuing for {steps}")
     history = _loop(problem, settings, state, opt_state, out=out, log=log, iterates=iterates, started=started,
                     ctol=s["ctol"])
-    _finish(history, plots, log)
+    _finish(history, plots, log, outputs)
     return history
+
+
+def best_kkt(history: History) -> dict | None:
+    """The KKT measures at the best iterate, with the first-order multiplier estimate
+    max(0, lam + mu c) of its augmented Lagrangian (what an outer update there would set)."""
+    best, problem = history.best, history.problem
+    if "point" not in best or problem is None:
+        return None
+    state = _state_of(best)
+    lo, hi = problem.design.bounds()
+    eq = problem.equality
+    lam = _weights(state.point.c, state.lam, state.mu, eq) if state.point.c.size else state.lam
+    return kkt(state.x, state.point, lam, lo, hi, eq, state.grad0, list(problem.design.names))
 
 
 def summary_of(history: History) -> dict:
@@ -450,18 +468,35 @@ def summary_of(history: History) -> dict:
             "outer_iterations": len(history.kkt), "kkt": last_kkt,
             "active_bounds": [] if last_kkt is None else last_kkt["active_bounds"],
             "constraints": [c.label for c in history.problem.constraints] if history.problem else [],
-            "best": history.best, "initial": history.iterates[0]}
+            "best": history.best, "initial": history.iterates[0],
+            **{key: history.best[key] for key in ("best_kkt", "cross_check", "verification", "sensitivity")
+               if key in history.best}}
 
 
-def _finish(history: History, plots: bool, log) -> None:
+@dataclasses.dataclass(frozen=True)
+class Outputs:
+    """What a finished run adds (outputs.py): cross_check "slsqp" or None; verify_cells: the
+    fine re-run's cells (None: no re-run); sensitivity: the dJ/df(r) map; plots: the figures."""
+
+    cross_check: str | None = None
+    verify_cells: int | None = None
+    sensitivity: bool = True
+    plots: bool = True
+
+
+def _finish(history: History, plots, log, outputs: Outputs | None = None) -> None:
+    outputs = Outputs(sensitivity=bool(plots), plots=bool(plots)) if outputs is None else outputs
+    outputs = dataclasses.replace(outputs, plots=outputs.plots and bool(plots))
     design, scene = history.problem.design, history.problem.scene
     grid, config = history.problem.grid, history.problem.config
     log(f"stopped: {history.stop_reason}; best J={history.best['objective']:.6g} at iteration "
         f"{history.best['iteration']} ({design.describe(history.best['params'])}); {history.wall_s:.1f} s")
+    _post(history, outputs, log)
     if history.out is None:
         return
+    _write_json(history.out / "best.json", history.best)
     _write_json(history.out / "summary.json", summary_of(history))
-    if not plots:
+    if not outputs.plots:
         return
     from .plotting import plot_convergence, plot_profiles
 
@@ -476,3 +511,62 @@ def _finish(history: History, plots: bool, log) -> None:
 
 def _simulate_design(design, p: dict, scene, grid, config) -> ehl_jax.SimulationResult:
     return ehl_jax.simulate(design.physical_scene(p, scene), grid=grid, config=config)
+
+
+def _post(history: History, outputs: Outputs, log) -> None:
+    """profile.csv, the sensitivity map, the SLSQP cross-check and the fine re-run of the best
+    design (outputs.py, crosscheck.py), recorded in ``history.best``."""
+    from . import outputs as out_mod
+
+    problem, best = history.problem, history.best
+    best["best_kkt"] = best_kkt(history)
+    if history.out is not None:
+        out_mod.write_profile_csv(history.out / "profile.csv", problem.design, best["params"],
+                                  out_mod.outer_radius_m(problem))
+    if outputs.sensitivity and history.out is not None:
+        sens = out_mod.sensitivity(problem, best["x"])
+        best["sensitivity"] = out_mod.write_sensitivity(history.out, sens, outputs.plots)
+    if outputs.cross_check is not None:
+        best["cross_check"] = cross_check(history, outputs.cross_check)
+        log(cross_check_line(best["cross_check"]))
+    if outputs.verify_cells is not None:
+        run_values = {"objective": best["objective"], **{c.label: best["constraints"].get(c.label)
+                                                        for c in problem.constraints}}
+        best["verification"] = out_mod.verify(problem, best["x"], run_values, outputs.verify_cells)
+        log(verify_line(best["verification"]))
+
+
+def cross_check(history: History, method: str = "slsqp") -> dict:
+    """SLSQP from the run's initial design on the same problem, compared with the best iterate."""
+    from .crosscheck import CROSS_CHECKS, compare, slsqp
+
+    if method not in CROSS_CHECKS:
+        raise ValueError(f"cross_check={method!r}: allowed are {', '.join(CROSS_CHECKS)}")
+    problem = history.problem
+    first = history.iterates[0]
+    check = slsqp(problem, np.asarray(first["x"], float), grad0=float(first["state"]["grad0"]))
+    settings = json.loads((history.out / "config.json").read_text())["settings"] if history.out else {}
+    return compare(history.best, history.best.get("best_kkt"), check, eq=problem.equality,
+                   ctol=settings.get("ctol", 5e-3))
+
+
+def cross_check_line(c: dict) -> str:
+    s = c["slsqp"]
+    if s["status"] == "failed":
+        return f"cross-check slsqp: failed ({s['message']})"
+    k, o = s["kkt"], c["optax"]["kkt"] or {}
+    return (f"cross-check slsqp: {s['status']} in {s['iterations']} iterations ({s['evaluations']} runs), "
+            f"J={s['objective']:.6g} x={[round(v, 6) for v in s['x']]}, KKT stationarity {k['stationarity']:.3g} "
+            f"violation {k['violation']:.3g}; optax J={o and c['optax']['objective']:.6g} stationarity "
+            f"{o.get('stationarity', math.nan):.3g} violation {o.get('violation', math.nan):.3g}; distance "
+            f"{c['distance']:.3g}, objective difference {c['objective_difference']:.3g}: "
+            + ("agree" if c["agree"] else f"do not agree (xtol {c['xtol']:g}, ctol {c['ctol']:g})"))
+
+
+def verify_line(v: dict) -> str:
+    def num(value):
+        return "nan" if value is None else f"{value:.6g}"
+
+    parts = [f"{k} {num(v['run_values'].get(k))} -> {num(val)} (rel. difference {num(v['relative_difference'].get(k))})"
+             for k, val in v["values"].items()]
+    return f"verification at {v['cells']} cells, rtol {v['rtol']:g}: {v['status']}; " + "; ".join(parts)

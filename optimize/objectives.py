@@ -135,6 +135,12 @@ class Objective:
             refs[which] = abs(ev.value) if ev.value != 0 and math.isfinite(ev.value) else unit
         return dataclasses.replace(obj, bubble_ref=refs["bubble"], area_ref=refs["area"])
 
+    def function(self):
+        """The callable Observables -> J (scaled) of ``evaluate``, for other ehl_jax maps."""
+        if not self.calibrated:
+            raise ValueError("objective: call calibrate(scene, wrt) first (sets the references)")
+        return _Weighted(self._coefficients())
+
     def evaluate(self, scene, wrt, *, grid=None, config=None, model=None, extra=()) -> Evaluation:
         """Scaled J of ``scene`` and dJ/d(scene fields ``wrt``); with ``extra`` (OBJECTIVES
         names, e.g. the constraints' observables) their values and gradients from the same run."""

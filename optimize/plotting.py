@@ -9,7 +9,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ["plot_convergence", "plot_profiles"]
+__all__ = ["plot_convergence", "plot_profiles", "plot_sensitivity", "plot_pareto"]
 
 
 def _save(fig: Figure, path) -> Path:
@@ -65,4 +65,38 @@ def plot_profiles(runs: dict, design, path) -> Path:
     ax3.set(xlabel="r [mm]", ylabel="p [kPa]", title="end pressure")
     for ax in (ax1, ax2, ax3):
         ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def plot_sensitivity(r, gradient, density, path) -> Path:
+    """dJ/df per cell and its density against r [mm]."""
+    fig = Figure(figsize=(8, 3.2), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    ax1.plot(r * 1e3, gradient, ".-")
+    ax1.axhline(0.0, color="0.6", lw=0.8)
+    ax1.set(xlabel="r [mm]", ylabel="dJ/df_i [1/m]", title="per cell")
+    ax2.plot(r * 1e3, density, ".-")
+    ax2.axhline(0.0, color="0.6", lw=0.8)
+    ax2.set(xlabel="r [mm]", ylabel="dJ/df(r) [1/m^3]", title="density (dJ = int s df 2 pi r dr)")
+    fig.suptitle("sensitivity of the objective to the tip height (< 0: raising f there lowers J)", fontsize=9)
+    return _save(fig, path)
+
+
+def plot_pareto(points: list, constraint: str, unit: str, path) -> Path:
+    """The epsilon-constraint front: the best objective against the constraint level."""
+    fig = Figure(figsize=(5.5, 3.8), layout="constrained")
+    ax = fig.subplots()
+    for p in points:
+        ok = p["feasible"] and p["objective"] is not None and math.isfinite(p["objective"])
+        if ok:
+            ax.plot(p["level"], p["objective_physical"] if p.get("objective_physical") is not None else p["objective"],
+                    "o", color="C0")
+        ax.annotate(p["status"].split(":")[0], (p["level"], p["objective_physical"] or p["objective"] or 0.0),
+                    fontsize=6, xytext=(3, 3), textcoords="offset points")
+    good = [p for p in points if p["feasible"]]
+    if good:
+        ys = [p["objective_physical"] if p.get("objective_physical") is not None else p["objective"] for p in good]
+        ax.plot([p["level"] for p in good], ys, "-", color="C0", alpha=0.5)
+    ax.set(xlabel=f"{constraint} level [{unit}]", ylabel="objective (physical where defined)",
+           title="epsilon-constraint front")
     return _save(fig, path)
