@@ -338,6 +338,12 @@ def _check_loop(args) -> None:
         raise ValueError(f"--cross-check={args.cross_check!r}: allowed are {', '.join(CROSS_CHECKS)}")
     if args.workers is not None:
         check_count("--workers", args.workers, minimum=1)
+    if args.pareto is not None and args.starts > 1:
+        raise ValueError("--pareto and --starts: give one (each level runs from the given start)")
+    if args.resume and (args.pareto is not None or args.starts > 1):
+        raise ValueError("--resume: continues one run folder; not with --starts or --pareto (resume a start's folder)")
+    if args.workers is not None and args.pareto is None and args.starts == 1:
+        raise ValueError("--workers: runs the starts or levels in parallel; give --starts K > 1 or --pareto")
 
 
 def _setup(args):
@@ -352,6 +358,10 @@ def _setup(args):
     _check_loop(args)
     check_writable_dir(args.out, "--out")
     constraints = tuple(parse_constraint(text) for text in (args.constraint or ()))
+    if args.pareto is not None:
+        from .multistart import parse_pareto
+
+        parse_pareto(args.pareto)
     radius = _normalise(args.normalise)
     design = _design(args, radius)
     for name in ("eta", "V", "density", "mass", "e_star", "k", "contact_threshold"):
@@ -440,6 +450,8 @@ def main(argv=None) -> int:
                 print(f"objective: {objective.name} (minimised); vary {', '.join(names)}; hold {args.hold}; "
                       f"constraints: {', '.join(c.label for c in constraints) or 'none'}; "
                       f"{args.optimizer}, {args.steps} steps; grid {grid.n_cells} cells; out {args.out}")
+                if args.pareto is not None or args.starts > 1:
+                    return _many(args, design, objective, scene, grid, config, constraints, outputs, started)
                 history = run(design, objective, scene, args.optimizer, constraints=constraints, hold=args.hold,
                               learning_rate=args.lr, steps=args.steps, inner_steps=args.inner_steps, ftol=args.ftol,
                               gtol=args.gtol, ctol=args.ctol, max_retries=args.max_retries, grid=grid, config=config,
@@ -460,6 +472,55 @@ def main(argv=None) -> int:
     if history.infeasible:
         print(f"error: {history.stop_reason}", file=sys.stderr)
     return 1 if history.stop_reason.startswith(("step_failed", "infeasible")) else 0
+
+
+def _many(args, design, objective, scene, grid, config, constraints, outputs, started) -> int:
+    """--starts K or --pareto: the runs through the executor (optimize.multistart); 0 when every
+    run finished with a feasible optimum, 1 otherwise."""
+    from .multistart import parse_pareto, run_pareto, run_starts
+
+    options = dict(optimizer=args.optimizer, learning_rate=args.lr, steps=args.steps, inner_steps=args.inner_steps,
+                   ftol=args.ftol, gtol=args.gtol, ctol=args.ctol, max_retries=args.max_retries, grid=grid,
+                   config=config, plots=not args.no_plots)
+    executor = None
+    if args.workers is not None:
+        from ehl_jax.distributed import DaskExecutor
+
+        executor = DaskExecutor(args.workers, cache=not args.no_cache)
+        print(f"executor: {executor.describe()}")
+    try:
+        if args.pareto is not None:
+            name, levels = parse_pareto(args.pareto)
+            result = run_pareto(design, objective, scene, name, levels, constraints=constraints, hold=args.hold,
+                                out=args.out, executor=executor, outputs=outputs, **options)
+            records = result["points"]
+            print(f"pareto: {len(records)} levels of {name}; "
+                  + "; ".join(f"{p['label']}: J={_num(p['objective'])} ({p['status']}"
+                              + ("" if p["feasible"] else ", infeasible") + ")" for p in records))
+            print(f"wrote {args.out}/pareto.json" + ("" if args.no_plots else ", pareto.png")
+                  + " and one run folder per level")
+        else:
+            result = run_starts(design, objective, scene, args.starts, constraints=constraints, hold=args.hold,
+                                out=args.out, executor=executor, outputs=outputs, **options)
+            records = result["starts"]
+            sp = result["spread"]
+            if sp["feasible_starts"]:
+                print(f"multistart: {sp['feasible_starts']} of {len(records)} starts feasible; objective "
+                      f"{sp['objective_min']:.6g} .. {sp['objective_max']:.6g} (relative spread "
+                      f"{sp['objective_relative_spread']:.3g}); parameter spread "
+                      + ", ".join(f"{k} {v:.3g}" for k, v in sp["params_spread"].items()) + f"; best {sp['best_start']}")
+            else:
+                print(f"multistart: none of the {len(records)} starts reached a feasible optimum")
+            print(f"wrote {args.out}/multistart.json and one run folder per start")
+    finally:
+        if executor is not None:
+            executor.close()
+    print(f"wall {time.perf_counter() - started:.1f} s")
+    return 0 if all(r["feasible"] for r in records) else 1
+
+
+def _num(value) -> str:
+    return "nan" if value is None else f"{value:.6g}"
 
 
 def run() -> None:

@@ -12,8 +12,9 @@ exactly by projection and only the general constraints go into
                         + sum_eq  [lam_j c_j + mu c_j^2 / 2]
 
 Inner iterations: the optax update u of grad L_A (Adam, or the L-BFGS direction with an Armijo
-backtracking on the projected path), then x <- P(x + s u), P = optax.projections.projection_box,
-s = 1 halved when the trial's simulation fails. The inner problem ends when its projected
+backtracking on the projected path: the step reduced by the quadratic interpolation of L_A,
+by a factor in [0.1, 0.5], up to ``max_backtracks`` times), then x <- P(x + s u),
+P = optax.projections.projection_box, s = 1 halved when the trial's simulation fails. The inner problem ends when its projected
 gradient |P(x - grad L_A) - x| falls below gtol (relative, see below), its L_A changes by less
 than ftol twice, or after ``inner_steps`` iterations. Outer update: lam_i <- max(0, lam_i + mu c_i),
 lam_j <- lam_j + mu c_j; mu <- 10 mu when the violation did not fall below a quarter of the last one.
@@ -79,7 +80,9 @@ class Point:
 class Settings:
     """optimizer: adam or lbfgs; steps: iterations of this call; inner_steps: per outer iteration;
     gtol: relative KKT stationarity; ctol: violation and complementarity; ftol: L_A change;
-    mu0: the initial penalty; max_retries: step halvings after a failed trial."""
+    mu0: the initial penalty; max_retries: step halvings after a failed trial run;
+    max_backtracks: L-BFGS step reductions after a failed Armijo test (quadratic interpolation,
+    each by a factor in [0.1, 0.5])."""
 
     optimizer: str = "adam"
     learning_rate: float | None = None
@@ -91,6 +94,7 @@ class Settings:
     mu0: float = 10.0
     mu_max: float = 1e8
     max_retries: int = 4
+    max_backtracks: int = 20
 
     @property
     def lr(self) -> float:
@@ -196,6 +200,16 @@ def _direction(optimizer, name, g, opt_state, x, value):
     return np.asarray(u, dtype=np.float64), new
 
 
+def _backtrack_factor(value: float, slope: float, trial_value: float) -> float:
+    """The step reduction of a failed Armijo test: the minimiser of the quadratic through
+    phi(0) = value, phi'(0) = slope (per unit step) and phi(1) = trial_value, kept in
+    [0.1, 0.5] (Nocedal and Wright, section 3.5)."""
+    curvature = trial_value - value - slope
+    if not (curvature > 0 and math.isfinite(curvature)):
+        return 0.5
+    return min(max(-slope / (2.0 * curvature), 0.1), 0.5)
+
+
 def solve(evaluate: Callable[[np.ndarray], Point], state: State, opt_state, lo, hi, eq, settings: Settings, *,
           names=None, on_iterate: Callable[[dict, object], None] | None = None,
           log: Callable[[str], None] | None = None) -> tuple[State, object, str]:
@@ -215,30 +229,39 @@ def solve(evaluate: Callable[[np.ndarray], Point], state: State, opt_state, lo, 
         if settings.optimizer == "lbfgs" and not float(g @ u) < 0:  # curvature pair of a nonconvex stretch
             new_state = optimizer.init(jnp.asarray(x))
             u, new_state = _direction(optimizer, settings.optimizer, g, new_state, x, value)
-        scale, rejected, accepted = 1.0, [], None
-        for _attempt in range(settings.max_retries + 1):
+        scale, rejected, accepted, failures, backtracks = 1.0, [], None, 0, 0
+        while True:
             trial = project(x + scale * u, lo, hi)
             tp = evaluate(trial)
-            reason = None
+            reason, factor = None, 0.5
             if not tp.ok:
                 reason = f"simulation {tp.status}" + (f": {tp.message}" if tp.message else "")
+                failures += 1
             elif settings.optimizer == "lbfgs":
                 t_value, _ = augmented(tp, state.lam, state.mu, eq)
-                if t_value > value + ARMIJO * float(g @ (trial - x)):
+                slope = float(g @ (trial - x))
+                if t_value > value + ARMIJO * slope:
                     reason = "no sufficient decrease (Armijo)"
+                    backtracks += 1
+                    factor = _backtrack_factor(value, slope, t_value)
             if reason is None:
                 accepted = (trial, tp)
                 break
             rejected.append({"step_scale": scale, "status": tp.status, "reason": reason, "objective": tp.f,
                              "x": trial.tolist()})
-            log(f"iter {state.iteration + 1:3d}  rejected step (scale {scale:g}): {reason}; halving")
-            scale *= 0.5
+            if failures > settings.max_retries or backtracks > settings.max_backtracks:
+                break
+            log(f"iter {state.iteration + 1:3d}  rejected step (scale {scale:g}): {reason}; step x {factor:.3g}")
+            scale *= factor
         state.iteration += 1
         if accepted is None:
             record = _record(state, settings, eq, lo, hi, 0.0, rejected, time.perf_counter() - t0, failed=True)
             on_iterate(record, opt_state, state)
-            stop = f"step_failed: {settings.max_retries + 1} trials failed"
-            log(f"iter {state.iteration:3d}  stopping: every trial step failed")
+            if failures > settings.max_retries:
+                stop = f"step_failed: {settings.max_retries + 1} trial runs failed"
+            else:
+                stop = f"step_failed: no sufficient decrease after {settings.max_backtracks} backtracks"
+            log(f"iter {state.iteration:3d}  stopping: {stop}")
             break
         state.x, state.point = accepted
         opt_state = new_state

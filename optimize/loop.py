@@ -246,7 +246,11 @@ def _loop(problem: Problem, settings: Settings, state: State, opt_state, *, out,
                                    on_iterate=on_iterate, log=log)
     if stop == "infeasible":
         stop = _infeasible_message(problem, iterates, eq)
-    return History(iterates, stop, _best(iterates, eq, ctol), time.perf_counter() - started, out, problem)
+    best = _best(iterates, eq, ctol)
+    if stop.startswith(("converged: KKT point", "kkt:")):
+        best = iterates[-1]  # the certified point, rather than a cheaper iterate inside the violation tolerance
+        _persist(out, iterates, opt_state, eq, ctol, best)
+    return History(iterates, stop, best, time.perf_counter() - started, out, problem)
 
 
 def _infeasible_message(problem: Problem, iterates: list, eq) -> str:
@@ -271,7 +275,7 @@ def _infeasible_message(problem: Problem, iterates: list, eq) -> str:
     return "infeasible: " + "; ".join(parts or ["the constraints cannot be met together"])
 
 
-def _persist(out, iterates, opt_state, eq=None, ctol=5e-3):
+def _persist(out, iterates, opt_state, eq=None, ctol=5e-3, best=None):
     """The run folder after an iteration, each file through a temporary one: the state and
     best.json first, history.json last (what ``resume`` reads as the run's progress; a state
     saved for another iteration is not reused)."""
@@ -279,7 +283,7 @@ def _persist(out, iterates, opt_state, eq=None, ctol=5e-3):
         return
     accepted = [it for it in iterates if it["status"] != "step_failed"] or iterates
     _save_state(out / "optimizer_state.npz", opt_state, accepted[-1]["iteration"])
-    _write_json(out / "best.json", _best(iterates, eq, ctol))
+    _write_json(out / "best.json", _best(iterates, eq, ctol) if best is None else best)
     _write_json(out / "history.json", iterates)
 
 
