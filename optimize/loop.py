@@ -334,8 +334,8 @@ def run(
     config: ehl_jax GridConfig and SolverConfig (default: 100 clustered cells, default
     tolerances). out: a run folder (written as the run goes; must not hold a previous run: use
     ``resume``). outputs: what the finished run adds (``Outputs``: the SLSQP cross-check, the
-    fine re-run, the sensitivity map; default: the sensitivity map and ``plots``). Returns the
-    History.
+    fine re-run, the sensitivity map; default: none of them, profile.csv and ``plots``). Returns
+    the History.
     """
     from ehl_jax._checks import check_count, check_positive
 
@@ -484,12 +484,12 @@ class Outputs:
 
     cross_check: str | None = None
     verify_cells: int | None = None
-    sensitivity: bool = True
+    sensitivity: bool = False
     plots: bool = True
 
 
 def _finish(history: History, plots, log, outputs: Outputs | None = None) -> None:
-    outputs = Outputs(sensitivity=bool(plots), plots=bool(plots)) if outputs is None else outputs
+    outputs = Outputs(sensitivity=False, plots=bool(plots)) if outputs is None else outputs
     outputs = dataclasses.replace(outputs, plots=outputs.plots and bool(plots))
     design, scene = history.problem.design, history.problem.scene
     grid, config = history.problem.grid, history.problem.config
@@ -529,7 +529,7 @@ def _post(history: History, outputs: Outputs, log) -> None:
                                   out_mod.outer_radius_m(problem))
     if outputs.sensitivity and history.out is not None:
         sens = out_mod.sensitivity(problem, best["x"])
-        best["sensitivity"] = out_mod.write_sensitivity(history.out, sens, outputs.plots)
+        best["sensitivity"] = out_mod.write_sensitivity(history.out, sens, out_mod.outer_radius_m(problem), outputs.plots)
     if outputs.cross_check is not None:
         best["cross_check"] = cross_check(history, outputs.cross_check)
         log(cross_check_line(best["cross_check"]))

@@ -36,8 +36,8 @@ VERIFY_RTOL = 1e-7
 def profile_table(design, params: dict, r_out: float, samples: int = PROFILE_SAMPLES) -> tuple[np.ndarray, np.ndarray]:
     """(r, z) [m] of a physical design on [0, r_out], r_i = r_out (i/N)^1.5."""
     r = r_out * (np.arange(samples + 1) / samples) ** 1.5
-    z = np.asarray(design.profile(params, r), dtype=np.float64)
-    z[0] = 0.0
+    z = np.array(design.profile(params, r), dtype=np.float64)
+    z[0] = 0.0  # the apex exactly (a power law's 0^n is 0; the free form's is 0 to rounding)
     return r, z
 
 
@@ -64,14 +64,15 @@ def sensitivity(problem, x) -> ehl_jax.ProfileSensitivity:
                                        contact_threshold=objective.contact_threshold)
 
 
-def write_sensitivity(out: Path, sens: ehl_jax.ProfileSensitivity, plots: bool = True) -> dict:
-    """sensitivity.csv (r_m, dJ_df_per_m, density_per_m3) and sensitivity.png; the summary."""
+def write_sensitivity(out: Path, sens: ehl_jax.ProfileSensitivity, r_out: float, plots: bool = True) -> dict:
+    """sensitivity.csv (r_m, dJ_df_per_m, density_per_m3) and sensitivity.png; the summary
+    (with "outer", dJ/df(R_out) [1/m], at ``r_out`` [m])."""
     r, g, dens = (np.asarray(a, dtype=np.float64) for a in (sens.r, sens.gradient, sens.density))
     tmp = out / "sensitivity.tmp"
     tmp.write_text("r_m,dJ_df_per_m,density_per_m3\n" + "".join(f"{a:.17g},{b:.17g},{c:.17g}\n" for a, b, c in zip(r, g, dens)))
     tmp.replace(out / "sensitivity.csv")
     summary = {"method": "forcing profile array perturbed at fixed scales (ehl_jax.profile_sensitivity)",
-               "status": sens.status, "objective": sens.value, "outer": sens.outer,
+               "status": sens.status, "objective": sens.value, "outer": sens.outer, "outer_radius_m": r_out,
                "r_most_negative_m": float(r[np.argmin(dens)]) if sens.ok else None,
                "r_most_positive_m": float(r[np.argmax(dens)]) if sens.ok else None}
     if plots and sens.ok:

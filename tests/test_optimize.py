@@ -135,13 +135,15 @@ def _cli(argv):
 
 def test_cli_runs_and_config(tmp_path):
     cfg = tmp_path / "c.toml"
-    cfg.write_text('objective = "bubble"\nvary = ["n"]\nn = 4.0\ngrid = 48\nsteps = 1\nno_plots = true\n')
+    cfg.write_text('objective = "bubble"\nvary = ["n"]\nn = 4.0\ngrid = 48\nsteps = 1\nno_plots = true\nno_verify = true\n'
+                   'no_sensitivity = true\n')
     code, out, err = _cli(["--config", str(cfg), "--out", str(tmp_path / "cli")])
     assert code == 0, err
     assert "St=" in out and "phi=" in out and "iter   1" in out
     history = json.loads((tmp_path / "cli" / "history.json").read_text())
     assert len(history) == 2 and history[0]["params"]["n"] == pytest.approx(4.0)
-    code, out, err = _cli(["--resume", "--out", str(tmp_path / "cli"), "--steps", "1", "--no-plots"])
+    code, out, err = _cli(["--resume", "--out", str(tmp_path / "cli"), "--steps", "1", "--no-plots", "--no-verify",
+                           "--no-sensitivity"])
     assert code == 0, err
     assert len(json.loads((tmp_path / "cli" / "history.json").read_text())) == 3
 
@@ -149,7 +151,7 @@ def test_cli_runs_and_config(tmp_path):
 def test_cli_two_power_family(tmp_path):
     out = tmp_path / "fam"
     code, text, err = _cli(["--family", "two-power", "--n-min", "1.8", "--start", "1.8,4,0.5", "--c-over-v", "100",
-                            "--grid", "48", "--steps", "1", "--out", str(out)])
+                            "--grid", "48", "--steps", "1", "--no-verify", "--no-sensitivity", "--out", str(out)])
     assert code == 0, err
     assert "family: two-power" in text and "n1=" in text
     history = json.loads((out / "history.json").read_text())
@@ -189,9 +191,10 @@ def test_resume_restores_every_setting_exactly(tmp_path):
     and the optimiser state travel through the run folder."""
     import diffrax
 
-    grid = ehl_jax.GridConfig(n_cells=40, outer_gap=250.0)
-    config = ehl_jax.SolverConfig(rtol=2e-5, atol=2e-5, dt0=2e-4, max_steps=3000, t_max=20.0,
-                                  adjoint=diffrax.ForwardMode())
+    # 48 cells and the default max_steps (both static): the program of the tests above, reused;
+    # the settings that differ are traced numbers and the grid's construction
+    grid = ehl_jax.GridConfig(n_cells=48, outer_gap=250.0)
+    config = ehl_jax.SolverConfig(rtol=2e-5, atol=2e-5, dt0=2e-4, t_max=20.0, adjoint=diffrax.ForwardMode())
     common = dict(grid=grid, config=config, plots=False, log=None)
     whole = optimize.run(DESIGN, optimize.bubble(), optimize.default_scene(n=4.0), "adam", steps=3,
                          out=tmp_path / "whole", **common)
@@ -201,5 +204,5 @@ def test_resume_restores_every_setting_exactly(tmp_path):
     assert [it["objective"] for it in resumed.iterates] == [it["objective"] for it in whole.iterates]
     assert [it["params"] for it in resumed.iterates] == [it["params"] for it in whole.iterates]
     saved = json.loads((tmp_path / "cut" / "config.json").read_text())["numerics"]
-    assert saved["grid"]["outer_gap"] == 250.0 and saved["solver"]["max_steps"] == 3000
+    assert saved["grid"]["outer_gap"] == 250.0 and saved["solver"]["t_max"] == 20.0 and saved["solver"]["dt0"] == 2e-4
     assert saved["solver"]["adjoint"] == {"name": "ForwardMode"}

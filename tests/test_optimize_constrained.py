@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import ehl_jax
+from ehl_jax.io import read_profile_csv
 from optimize.cli import main
 from optimize.lagrangian import Point, Settings, State, make_optimizer, solve
 from optimize.problem import parse_constraint
@@ -103,10 +104,15 @@ def _cli(argv):
     return code, out.getvalue(), err.getvalue()
 
 
+# the one power-law CLI program of this module: 32 cells, p_peak read beside the bubble volume
+_COMMON = ["--n-min", "1.5", "--n-max", "6", "--grid", "32", "--inner-steps", "2", "--no-plots", "--no-sensitivity"]
+
+
 def test_cli_constraint_end_to_end(tmp_path):
+    """A capped run with the SLSQP cross-check and the verification re-run on 32 cells."""
     out = tmp_path / "con"
-    code, text, err = _cli(["--constraint", "p_peak<=60e3", "--n", "2", "--n-min", "1.5", "--n-max", "6", "--grid", "32",
-                            "--steps", "3", "--inner-steps", "2", "--no-plots", "--out", str(out)])
+    code, text, err = _cli(["--constraint", "p_peak<=60e3", "--n", "2", "--steps", "3", "--cross-check", "slsqp",
+                            "--verify-cells", "32", *_COMMON, "--out", str(out)])
     assert code == 0, err
     history = json.loads((out / "history.json").read_text())
     assert len(history) == 4
@@ -117,14 +123,72 @@ def test_cli_constraint_end_to_end(tmp_path):
     assert kkt and all(k["min_multiplier"] >= 0 for k in kkt) and kkt[0]["multipliers"][0] > 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["constraints"] == ["p_peak<=60000"] and "active_bounds" in summary
+    check = summary["cross_check"]
+    slsqp = check["slsqp"]
+    # SLSQP on the exact gradients of a one-variable problem: a KKT point with the cap active
+    assert slsqp["status"] == "ok" and slsqp["kkt"]["stationarity"] < 1e-6 and slsqp["kkt"]["violation"] < 1e-6
+    assert slsqp["constraints"]["p_peak<=60000"] == pytest.approx(60e3, rel=1e-6) and slsqp["kkt"]["multipliers"][0] > 0
+    best = json.loads((out / "best.json").read_text())
+    assert check["distance"] == pytest.approx(abs(best["x"][0] - slsqp["x"][0]), rel=1e-12)
+    assert "cross-check slsqp: ok" in text
+    ver = best["verification"]
+    assert ver["cells"] == 32 and ver["rtol"] == 1e-7 and ver["status"] in ("rebound", "contact")
+    # the re-run has its own grid (built at the best design, not pinned at the start) and a
+    # tighter tolerance: the peak pressure moves by its discretisation error at 32 cells, about
+    # 0.1 % (64 against 400 cells: 0.13 %), well inside 2 %
+    assert ver["relative_difference"]["p_peak<=60000"] < 2e-2
+    # profile.csv reads back (ehl_jax.io.read_profile_csv) and reproduces the best design
+    table = read_profile_csv(out / "profile.csv")
+    r = np.linspace(0.0, float(table.r[-1]), 97)[1:]
+    z = best["params"]
+    exact = r ** z["n"] / (2 * z["k"])
+    # the monotone cubic through 401 samples: its error is far below 1e-4 of the height range
+    assert np.max(np.abs(np.asarray(table.height(r)) - exact)) < 1e-4 * exact.max()
 
 
 def test_cli_infeasible_and_bad_input(tmp_path):
-    code, _, err = _cli(["--constraint", "p_peak<=1", "--n", "5.5", "--n-min", "1.5", "--n-max", "6", "--grid", "32",
-                         "--steps", "8", "--lr", "0.5", "--inner-steps", "2", "--no-plots", "--out", str(tmp_path / "inf")])
+    code, _, err = _cli(["--constraint", "p_peak<=1", "--n", "5.5", "--steps", "8", "--lr", "0.5", "--no-verify", *_COMMON,
+                         "--out", str(tmp_path / "inf")])
     assert code == 1 and "constraint p_peak<=1 cannot be met: the lowest p_peak found is" in err
     for argv, message in ((["--constraint", "p_max<=1"], "unknown observable"), (["--roughness", "0"], "--roughness"),
                           (["--profile", "bernstein:1"], "P >= 2"), (["--profile", "bernstein:3", "--start", "nan"], "--start")):
         code, _, err = _cli(argv + ["--steps", "0", "--out", str(tmp_path / "bad")])
         assert code == 2 and message in err, err
         assert not (tmp_path / "bad").exists()
+
+
+def test_cli_multistart_and_pareto(tmp_path):
+    """--starts 3: the given start and the Halton points 1/2, 1/4 of the box [1.5, 6]; the
+    spread recomputed from the start folders. --pareto: one run per level, in level order."""
+    out = tmp_path / "ms"
+    code, text, err = _cli(["--constraint", "p_peak<=60e3", "--n", "2", "--steps", "1", "--starts", "3", "--no-verify",
+                            *_COMMON, "--out", str(out)])
+    assert code in (0, 1), err  # 1: a start not yet feasible after one step
+    result = json.loads((out / "multistart.json").read_text())
+    assert [r["x0"][0] for r in result["starts"]] == pytest.approx([2.0, 1.5 + 4.5 / 2, 1.5 + 4.5 / 4], rel=1e-12)
+    bests = [json.loads((out / f"start_{i:02d}" / "best.json").read_text()) for i in range(3)]
+    assert [r["objective"] for r in result["starts"]] == pytest.approx([b["objective"] for b in bests], rel=1e-12)
+    feasible = [b for b, r in zip(bests, result["starts"]) if r["feasible"]]
+    assert feasible, text
+    values = [b["objective"] for b in feasible]
+    spread = result["spread"]
+    assert spread["feasible_starts"] == len(feasible) and spread["objective_min"] == pytest.approx(min(values))
+    assert spread["objective_relative_spread"] == pytest.approx((max(values) - min(values)) / min(values))
+    assert spread["params_spread"]["n"] == pytest.approx(max(b["params"]["n"] for b in feasible)
+                                                         - min(b["params"]["n"] for b in feasible))
+    assert "multistart:" in text
+    out = tmp_path / "pareto"
+    code, text, err = _cli(["--n", "2", "--steps", "1", "--pareto", "p_peak:80e3,60e3", "--no-verify", *_COMMON,
+                            "--out", str(out)])
+    assert code in (0, 1), err
+    pareto = json.loads((out / "pareto.json").read_text())
+    assert [p["level"] for p in pareto["points"]] == [60e3, 80e3]
+    for i, p in enumerate(pareto["points"]):
+        config = json.loads((out / f"level_{i:02d}" / "config.json").read_text())
+        assert config["constraints"] == [{"name": "p_peak", "sense": "<=", "level": p["level"]}]
+        best = json.loads((out / f"level_{i:02d}" / "best.json").read_text())
+        assert p["value"] == best["constraints"][p["label"]] and p["objective"] == best["objective"]
+    # 80 kPa is above p_peak at the start (75 kPa): that level is feasible from the first point
+    assert pareto["points"][1]["feasible"]
+    code, _, err = _cli(["--pareto", "p_peak:1,1", "--steps", "0", "--out", str(tmp_path / "bad")])
+    assert code == 2 and "appears twice" in err and not (tmp_path / "bad").exists()
