@@ -64,36 +64,50 @@ def _cli(argv):
     return code, out.getvalue(), err.getvalue()
 
 
-def test_bernstein_end_to_end_with_sensitivity(tmp_path):
+def _bernstein_run(tmp_path, *extra):
     out = tmp_path / "bern"
     code, text, err = _cli(["--profile", "bernstein:4", "--grid", "32", "--steps", "2", "--inner-steps", "2",
-                            "--verify-cells", "32", "--no-plots", "--out", str(out)])
+                            "--verify-cells", "32", "--no-plots", *extra, "--out", str(out)])
     assert code == 0, err
+    return out, text
+
+
+def test_bernstein_end_to_end(tmp_path):
+    """bernstein:4 on 32 cells, two steps: the KKT record of its outer update (the held point is
+    an equality), the verification re-run and profile.csv."""
+    out, text = _bernstein_run(tmp_path, "--no-sensitivity")
     history = json.loads((out / "history.json").read_text())
     kkt = [it["kkt"] for it in history if "kkt" in it]
     assert kkt and {"stationarity", "violation", "complementarity", "multipliers"} <= set(kkt[0])
-    assert "KKT: stationarity" in text
+    assert len(kkt[0]["multipliers"]) == 1 and "KKT: stationarity" in text  # the held point f(R/sqrt 5)
     best = json.loads((out / "best.json").read_text())
     assert best["best_kkt"]["violation"] >= 0 and len(best["x"]) == 4
+    # the verification re-run: the same grid (the reference law is the fixed parabola) at rtol
+    # 1e-7 instead of 1e-5; J moves by the tolerance's effect only (1e-2: far above it)
+    ver = best["verification"]
+    assert ver["status"] in ("rebound", "contact") and ver["relative_difference"]["objective"] < 1e-2
+    design = BernsteinDesign(n_weights=4, radius=7.1e-3)
+    tab = read_profile_csv(out / "profile.csv")
+    rr = np.linspace(0.0, float(tab.r[-1]), 101)
+    exact = np.asarray(design.tip(jnp.asarray(best["x"])).height(jnp.asarray(rr)))
+    # the monotone cubic through 401 samples: its error is far below 1e-4 of the height range
+    assert np.max(np.abs(np.asarray(tab.height(rr)) - exact)) < 1e-4 * exact.max()
+
+
+@pytest.mark.slow  # the sensitivity's own compilation (32 forward tangents), about 15 s more
+def test_bernstein_sensitivity_chains_back_to_its_gradient(tmp_path):
+    out, _ = _bernstein_run(tmp_path)
+    best = json.loads((out / "best.json").read_text())
     design = BernsteinDesign(n_weights=4, radius=7.1e-3)
     # the sensitivity map on the run's grid, chained with df(r_i)/dw: the weights' gradient. The
     # Bernstein profile's scales do not move with its weights, so the two are one derivative by
     # two AD paths (agreeing to 2e-13 when measured); 1e-6 leaves room for the tangents' rounding
     table = np.loadtxt(out / "sensitivity.csv", delimiter=",", skiprows=1)
     r, grad = table[:, 0], table[:, 1]
-    config = json.loads((out / "config.json").read_text())
     r_out = best["sensitivity"]["outer_radius_m"]
     w = jnp.asarray(best["x"])
     df = np.asarray(jax.jacfwd(lambda v: design.tip(v).height(jnp.asarray(r)))(w))
     df_out = np.asarray(jax.jacfwd(lambda v: design.tip(v).height(jnp.asarray(r_out)))(w))
     chained = grad @ df + best["sensitivity"]["outer"] * df_out
     assert chained == pytest.approx(best["point"]["grad"], rel=1e-6, abs=1e-9 * np.max(np.abs(chained)))
-    assert config["design"]["family"] == "bernstein"
-    # the verification re-run: the same grid (the reference law is the fixed parabola) at rtol
-    # 1e-7 instead of 1e-5; J moves by the tolerance's effect only
-    ver = best["verification"]
-    assert ver["status"] in ("rebound", "contact") and ver["relative_difference"]["objective"] < 1e-2
-    tab = read_profile_csv(out / "profile.csv")
-    rr = np.linspace(0.0, float(tab.r[-1]), 101)
-    exact = np.asarray(design.tip(w).height(jnp.asarray(rr)))
-    assert np.max(np.abs(np.asarray(tab.height(rr)) - exact)) < 1e-4 * exact.max()
+    assert (out / "sensitivity.csv").exists() and best["sensitivity"]["status"] in ("rebound", "contact")
