@@ -192,3 +192,16 @@ def test_cli_multistart_and_pareto(tmp_path):
     assert pareto["points"][1]["feasible"]
     code, _, err = _cli(["--pareto", "p_peak:1,1", "--steps", "0", "--out", str(tmp_path / "bad")])
     assert code == 2 and "appears twice" in err and not (tmp_path / "bad").exists()
+
+
+@pytest.mark.slow  # two Dask worker processes, each compiling its own program (about a minute)
+def test_multistart_on_dask_equals_serial(tmp_path):
+    """--workers 2: the same task functions in other processes, the same records."""
+    argv = ["--constraint", "p_peak<=60e3", "--n", "2", "--steps", "1", "--starts", "2", "--no-verify", *_COMMON]
+    serial = _cli(argv + ["--out", str(tmp_path / "serial")])
+    dask = _cli(argv + ["--workers", "2", "--out", str(tmp_path / "dask")])
+    assert serial[0] == dask[0] and "executor: a local Dask cluster" in dask[1]
+    a, b = (json.loads((tmp_path / name / "multistart.json").read_text())["starts"] for name in ("serial", "dask"))
+    # one program, one input: the same floating-point operations in either process
+    assert [r["x"] for r in a] == pytest.approx([r["x"] for r in b], rel=1e-12)
+    assert [r["objective"] for r in a] == pytest.approx([r["objective"] for r in b], rel=1e-12)
