@@ -203,5 +203,5 @@ def test_multistart_on_dask_equals_serial(tmp_path):
     assert serial[0] == dask[0] and "executor: a local Dask cluster" in dask[1]
     a, b = (json.loads((tmp_path / name / "multistart.json").read_text())["starts"] for name in ("serial", "dask"))
     # one program, one input: the same floating-point operations in either process
-    assert [r["x"] for r in a] == pytest.approx([r["x"] for r in b], rel=1e-12)
+    assert [v for r in a for v in r["x"]] == pytest.approx([v for r in b for v in r["x"]], rel=1e-12)
     assert [r["objective"] for r in a] == pytest.approx([r["objective"] for r in b], rel=1e-12)
