@@ -41,6 +41,7 @@ DEFAULTS = dict(radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscos
 DEFAULT_OUT = "runs/optimize"
 FAMILIES = ("power-law", "two-power")
 HOLDS = ("point", "footprint", "volume")  # optimize.problem.HOLDS
+CROSS_CHECKS = ("slsqp",)  # optimize.crosscheck.CROSS_CHECKS
 
 
 class _UsageError(Exception):
@@ -115,7 +116,25 @@ def build_parser() -> argparse.ArgumentParser:
     loop.add_argument("--uniform", action="store_true", help="uniform grid (default clustered)")
     loop.add_argument("--rtol", type=float, default=None, help="solver rtol (default 1e-5)")
     loop.add_argument("--atol", type=float, default=None, help="solver atol (default 1e-5)")
-    loop.add_argument("--no-plots", action="store_true", help="skip convergence.png and profiles.png")
+    loop.add_argument("--no-plots", action="store_true", help="skip the figures (convergence, profiles, sensitivity)")
+    post = p.add_argument_group("outputs of a finished run")
+    post.add_argument("--cross-check", choices=CROSS_CHECKS, default=None,
+                      help="slsqp: solve the same problem with scipy SLSQP on the same exact gradients from the same "
+                           "start; both optima, their distance and KKT numbers in best.json and summary.json")
+    post.add_argument("--no-verify", action="store_true",
+                      help="skip the re-run of the best design on --verify-cells cells at rtol 1e-7")
+    post.add_argument("--verify-cells", type=int, default=400, metavar="N",
+                      help="cells of the verification re-run (default 400)")
+    post.add_argument("--no-sensitivity", action="store_true",
+                      help="skip the sensitivity map dJ/df(r) (sensitivity.csv, sensitivity.png)")
+    post.add_argument("--starts", type=int, default=1, metavar="K",
+                      help="K starts spread over the box (a Halton design; the first is the given start), one run "
+                           "folder each under --out, the spread of the optima in multistart.json (default 1)")
+    post.add_argument("--pareto", default=None, metavar="NAME:L1,L2,...",
+                      help="epsilon-constraint sweep: one run per level of the constraint NAME<=L (e.g. "
+                           "p_peak:50e3,75e3,100e3), pareto.json and pareto.png under --out")
+    post.add_argument("--workers", type=int, default=None, metavar="K",
+                      help="run the starts or levels on a local Dask cluster of K workers (default: serially here)")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"run folder (default {DEFAULT_OUT})")
     p.add_argument("--resume", action="store_true", help="continue the run in --out for --steps more iterations")
     p.add_argument("--no-cache", action="store_true",
@@ -313,6 +332,18 @@ def _check_loop(args) -> None:
     check_count("--steps", args.steps, minimum=0)
     check_count("--max-retries", args.max_retries, minimum=0)
     check_count("--grid", args.grid, minimum=16)
+    check_count("--verify-cells", args.verify_cells, minimum=16)
+    check_count("--starts", args.starts, minimum=1)
+    if args.cross_check not in (None, *CROSS_CHECKS):
+        raise ValueError(f"--cross-check={args.cross_check!r}: allowed are {', '.join(CROSS_CHECKS)}")
+    if args.workers is not None:
+        check_count("--workers", args.workers, minimum=1)
+    if args.pareto is not None and args.starts > 1:
+        raise ValueError("--pareto and --starts: give one (each level runs from the given start)")
+    if args.resume and (args.pareto is not None or args.starts > 1):
+        raise ValueError("--resume: continues one run folder; not with --starts or --pareto (resume a start's folder)")
+    if args.workers is not None and args.pareto is None and args.starts == 1:
+        raise ValueError("--workers: runs the starts or levels in parallel; give --starts K > 1 or --pareto")
 
 
 def _setup(args):
@@ -327,6 +358,10 @@ def _setup(args):
     _check_loop(args)
     check_writable_dir(args.out, "--out")
     constraints = tuple(parse_constraint(text) for text in (args.constraint or ()))
+    if args.pareto is not None:
+        from .multistart import parse_pareto
+
+        parse_pareto(args.pareto)
     radius = _normalise(args.normalise)
     design = _design(args, radius)
     for name in ("eta", "V", "density", "mass", "e_star", "k", "contact_threshold"):
@@ -393,13 +428,17 @@ def main(argv=None) -> int:
 
         from .loop import resume, run
 
+        from .loop import Outputs
+
+        outputs = Outputs(cross_check=args.cross_check, verify_cells=None if args.no_verify else args.verify_cells,
+                          sensitivity=not args.no_sensitivity, plots=not args.no_plots)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
             if args.resume:
                 from ehl_jax._checks import check_count
 
                 history = resume(args.out, steps=check_count("--steps", args.steps, minimum=0),
-                                 plots=not args.no_plots)
+                                 plots=not args.no_plots, outputs=outputs)
             else:
                 design, objective, scene, grid, config, constraints = _setup(args)
                 print(_describe(scene))
@@ -411,10 +450,12 @@ def main(argv=None) -> int:
                 print(f"objective: {objective.name} (minimised); vary {', '.join(names)}; hold {args.hold}; "
                       f"constraints: {', '.join(c.label for c in constraints) or 'none'}; "
                       f"{args.optimizer}, {args.steps} steps; grid {grid.n_cells} cells; out {args.out}")
+                if args.pareto is not None or args.starts > 1:
+                    return _many(args, design, objective, scene, grid, config, constraints, outputs, started)
                 history = run(design, objective, scene, args.optimizer, constraints=constraints, hold=args.hold,
                               learning_rate=args.lr, steps=args.steps, inner_steps=args.inner_steps, ftol=args.ftol,
                               gtol=args.gtol, ctol=args.ctol, max_retries=args.max_retries, grid=grid, config=config,
-                              out=args.out, plots=not args.no_plots)
+                              out=args.out, plots=not args.no_plots, outputs=outputs)
     except (ValueError, OSError) as exc:  # OSError: the run folder could not be written
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -424,11 +465,62 @@ def main(argv=None) -> int:
           f"{describe(best['params'])} (iteration {best['iteration']}); {len(history.iterates) - 1} iterations; "
           f"wall {time.perf_counter() - started:.1f} s")
     print(f"stop: {history.stop_reason}")
-    print(f"wrote {history.out}/config.json, history.json, best.json, summary.json"
-          + ("" if args.no_plots else ", convergence.png, profiles.png"))
+    print(f"wrote {history.out}/config.json, history.json, best.json, summary.json, profile.csv"
+          + ("" if args.no_sensitivity else ", sensitivity.csv")
+          + ("" if args.no_plots else ", convergence.png, profiles.png")
+          + ("" if args.no_plots or args.no_sensitivity else ", sensitivity.png"))
     if history.infeasible:
         print(f"error: {history.stop_reason}", file=sys.stderr)
     return 1 if history.stop_reason.startswith(("step_failed", "infeasible")) else 0
+
+
+def _many(args, design, objective, scene, grid, config, constraints, outputs, started) -> int:
+    """--starts K or --pareto: the runs through the executor (optimize.multistart); 0 when every
+    run finished with a feasible optimum, 1 otherwise."""
+    from .multistart import parse_pareto, run_pareto, run_starts
+
+    options = dict(optimizer=args.optimizer, learning_rate=args.lr, steps=args.steps, inner_steps=args.inner_steps,
+                   ftol=args.ftol, gtol=args.gtol, ctol=args.ctol, max_retries=args.max_retries, grid=grid,
+                   config=config, plots=not args.no_plots)
+    executor = None
+    if args.workers is not None:
+        from ehl_jax.distributed import DaskExecutor
+
+        executor = DaskExecutor(args.workers, cache=not args.no_cache)
+        print(f"executor: {executor.describe()}")
+    try:
+        if args.pareto is not None:
+            name, levels = parse_pareto(args.pareto)
+            result = run_pareto(design, objective, scene, name, levels, constraints=constraints, hold=args.hold,
+                                out=args.out, executor=executor, outputs=outputs, **options)
+            records = result["points"]
+            print(f"pareto: {len(records)} levels of {name}; "
+                  + "; ".join(f"{p['label']}: J={_num(p['objective'])} ({p['status']}"
+                              + ("" if p["feasible"] else ", infeasible") + ")" for p in records))
+            print(f"wrote {args.out}/pareto.json" + ("" if args.no_plots else ", pareto.png")
+                  + " and one run folder per level")
+        else:
+            result = run_starts(design, objective, scene, args.starts, constraints=constraints, hold=args.hold,
+                                out=args.out, executor=executor, outputs=outputs, **options)
+            records = result["starts"]
+            sp = result["spread"]
+            if sp["feasible_starts"]:
+                print(f"multistart: {sp['feasible_starts']} of {len(records)} starts feasible; objective "
+                      f"{sp['objective_min']:.6g} .. {sp['objective_max']:.6g} (relative spread "
+                      f"{sp['objective_relative_spread']:.3g}); parameter spread "
+                      + ", ".join(f"{k} {v:.3g}" for k, v in sp["params_spread"].items()) + f"; best {sp['best_start']}")
+            else:
+                print(f"multistart: none of the {len(records)} starts reached a feasible optimum")
+            print(f"wrote {args.out}/multistart.json and one run folder per start")
+    finally:
+        if executor is not None:
+            executor.close()
+    print(f"wall {time.perf_counter() - started:.1f} s")
+    return 0 if all(r["feasible"] for r in records) else 1
+
+
+def _num(value) -> str:
+    return "nan" if value is None else f"{value:.6g}"
 
 
 def run() -> None:
