@@ -23,6 +23,12 @@ if "jax" in sys.modules:
 __version__ = "0.1.0"
 
 __all__ = [
+    "AbstractFilm",
+    "CavitatingFilm",
+    "GasFilm",
+    "IncompressibleFilm",
+    "cavitating_film",
+    "gas_film",
     "AbstractProfile",
     "AbstractRosenbrock",
     "BernsteinProfile",
@@ -107,6 +113,12 @@ _LAZY = {
     "discretise": ("_discretise", "discretise"),
     "Discretisation": ("_dynamics", "Discretisation"),
     "Forcing": ("_dynamics", "Forcing"),
+    "AbstractFilm": ("_films", "AbstractFilm"),
+    "CavitatingFilm": ("_films", "CavitatingFilm"),
+    "GasFilm": ("_films", "GasFilm"),
+    "IncompressibleFilm": ("_films", "IncompressibleFilm"),
+    "cavitating_film": ("_films", "cavitating_film"),
+    "gas_film": ("_films", "gas_film"),
     "profile_forcing": ("_dynamics", "profile_forcing"),
     "vector_field": ("_dynamics", "vector_field"),
     "GradientCheck": ("_finite_differences", "GradientCheck"),
@@ -197,6 +209,7 @@ if TYPE_CHECKING:
     from ._cache import enable_compilation_cache  # noqa: E402
     from ._discretise import GridConfig, discretise  # noqa: E402
     from ._dynamics import Discretisation, Forcing, profile_forcing, vector_field  # noqa: E402
+    from ._films import AbstractFilm, CavitatingFilm, GasFilm, IncompressibleFilm, cavitating_film, gas_film  # noqa: E402
     from ._finite_differences import GradientCheck, central_difference, check_gradient, fd_step  # noqa: E402
     from ._gradients import (  # noqa: E402
         OBJECTIVES,

@@ -325,8 +325,8 @@ def _peak(steps: _Steps, index: int, field):
     return best_t, best_v
 
 
-def _energy_error(steps: _Steps, model: Discretisation):
-    totals = jax.vmap(lambda y: total_energy(split_state(y), model))(steps.states)
+def _energy_error(steps: _Steps, model: Discretisation, forcing: Forcing):
+    totals = jax.vmap(lambda y: total_energy(split_state(y), model, forcing))(steps.states)
     return jnp.max(jnp.where(steps.valid, jnp.abs(totals - 0.5), 0.0)) / 0.5
 
 
@@ -384,7 +384,7 @@ def bounce_observables(trajectory: BounceTrajectory, forcing: Forcing, model: Di
         energy_tail=end.dissipated - w_contact_end,
         kinetic_end=0.5 * end.velocity**2,
         elastic_end=2.0 * jnp.sum(model.grid.weights * p_end * end.displacement),
-        energy_error=_energy_error(all_steps, model),
+        energy_error=_energy_error(all_steps, model, forcing),
         t_end=trajectory.t_end,
     )
     reached = first.status == Status.rebound

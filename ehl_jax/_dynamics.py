@@ -15,13 +15,17 @@ from __future__ import annotations
 
 import equinox as eqx
 import jax.numpy as jnp
+import jax.scipy.linalg as jsl
 
 from ._types import Cells, Scalar, State
 from ._grid import RadialGrid
 from ._kernel import ElasticKernel
-from ._reynolds import dissipation_rate, film_rate
+from ._films import AbstractFilm, IncompressibleFilm
+from ._reynolds import (dissipation_rate, face_conductance, face_gaps, face_means, face_pressure_jumps, film_rate,
+                        flux_divergence)
 
-__all__ = ["Discretisation", "Forcing", "profile_forcing", "StateView", "split_state", "join_state", "vector_field"]
+__all__ = ["Discretisation", "Forcing", "profile_forcing", "StateView", "split_state", "join_state", "vector_field",
+           "film_rates", "film_energy"]
 
 
 class Discretisation(eqx.Module):
@@ -32,20 +36,24 @@ class Discretisation(eqx.Module):
 
 
 class Forcing(eqx.Module):
-    """The physical inputs of a run: St and the tip profile f on the cells and at R_out."""
+    """The physical inputs of a run: St, the tip profile f on the cells and at R_out, and the
+    film model (``IncompressibleFilm`` unless given; docs/model.md section 20)."""
 
     stokes: Scalar
     profile: Cells
     profile_out: Scalar
+    film: AbstractFilm = eqx.field(default_factory=IncompressibleFilm)
 
 
-def profile_forcing(model: Discretisation, profile, stokes, scales=None) -> Forcing:
+def profile_forcing(model: Discretisation, profile, stokes, scales=None, film: AbstractFilm | None = None) -> Forcing:
     """Forcing of a profile object at Stokes number St: f(rho L) / H on the cells and at R_out
-    (``scales`` of the scene; None for a dimensionless run, which only ``PowerLaw`` allows)."""
+    (``scales`` of the scene; None for a dimensionless run, which only ``PowerLaw`` allows),
+    with the film model ``film`` (None: incompressible)."""
     return Forcing(
         jnp.asarray(stokes, dtype=jnp.float64),
         profile.solver_height(model.grid.centres, scales),
         profile.solver_height(model.grid.faces[-1], scales),
+        IncompressibleFilm() if film is None else film,
     )
 
 
@@ -79,10 +87,43 @@ def pressure(state: StateView, model: Discretisation) -> Cells:
     return model.kernel.inverse @ state.displacement
 
 
+def film_rates(film: AbstractFilm, model: Discretisation, stokes: Scalar, h: Cells, h_out: Scalar, p: Cells,
+               velocity: Scalar) -> tuple[Cells, Scalar]:
+    """(du/dt, dW/dt) of a compressible film (docs/model.md section 20).
+
+    With q = d(rho h)/dt = St div(M c grad p) (finite volumes, section 11) and dh/dt = du/dt + V,
+    dp/dt = G^-1 du/dt, the film's mass balance rho dh/dt + h rho'(p) dp/dt = q is the dense linear
+    system (diag(rho) + diag(h rho') G^-1) du/dt = q - rho V, solved by LU (its matrix tends to
+    diag(rho) as the film stiffens, where the other form, through G, has the kernel's condition
+    number). dW/dt = 4 St sum_faces M c dp dmu is the exact discrete dissipation."""
+    rho, drho = film.density(p)
+    outer_rho, _ = film.density(jnp.zeros((1,), p.dtype))
+    mobility = film.mobility(face_means(rho, outer_rho[0]), face_gaps(h, h_out))
+    conductance = mobility * face_conductance(model.grid, h, h_out)
+    rate = flux_divergence(model.grid, stokes, conductance, face_pressure_jumps(p))
+    matrix = jnp.diag(rho) + (h * drho)[:, None] * model.kernel.inverse
+    du_dt = jsl.solve(matrix, rate - rho * velocity)
+    dw_dt = 4.0 * stokes * jnp.sum(conductance * face_pressure_jumps(p) * face_pressure_jumps(film.enthalpy(p)))
+    return du_dt, dw_dt
+
+
+def film_energy(state: StateView, forcing: Forcing, model: Discretisation) -> Scalar:
+    """The film's stored energy 4 sum_j w_j h_j phi(p_j) (units of m V0^2; 0 when incompressible)."""
+    if not forcing.film.compressible:
+        return jnp.zeros((), state.displacement.dtype)
+    p = pressure(state, model)
+    return 4.0 * jnp.sum(model.grid.weights * gap(state, forcing) * forcing.film.stored_energy(p))
+
+
 def vector_field(t, y: State, args: tuple[Forcing, Discretisation]) -> State:
-    """dy/dt of the EHL system (diffrax signature)."""
+    """dy/dt of the EHL system (diffrax signature); a compressible film takes ``film_rates``."""
     forcing, model = args
     state = split_state(y)
+    if forcing.film.compressible:
+        h, p = gap(state, forcing), pressure(state, model)
+        du_dt, dw_dt = film_rates(forcing.film, model, forcing.stokes, h, outer_gap(state, forcing), p,
+                                  state.velocity)
+        return join_state(du_dt, state.velocity, 4.0 * jnp.sum(model.grid.weights * p), dw_dt)
     h = gap(state, forcing)
     h_out = outer_gap(state, forcing)
     p = pressure(state, model)

@@ -181,7 +181,7 @@ def _differentiate(fn, params: dict, forward: bool):
     return value, grads, status
 
 
-def _evaluate(objective, scene, model, config, smoothing, threshold, stop=None):
+def _evaluate(objective, scene, model, config, smoothing, threshold, stop=None, film=None):
     """(objective(observables), status) of a Scene or a DimensionlessScene; with a bounce
     ``stop`` the run goes on past rebound and the observables carry the bounce's."""
     if isinstance(scene, Scene):
@@ -190,7 +190,7 @@ def _evaluate(objective, scene, model, config, smoothing, threshold, stop=None):
         threshold = DEFAULT_CONTACT_THRESHOLD if threshold is None else threshold / sc.height
     else:
         sc, stokes = None, scene.stokes
-    forcing = profile_forcing(model, scene.profile, stokes, sc)
+    forcing = profile_forcing(model, scene.profile, stokes, sc, film)
     n_ref = scene.profile.reference_exponent
     if stop is None:
         trajectory = solve(forcing, model, config)
@@ -202,12 +202,12 @@ def _evaluate(objective, scene, model, config, smoothing, threshold, stop=None):
 
 
 @eqx.filter_jit
-def _value_and_grad(objective, params, paths, scene, model, config, smoothing, threshold, stop=None):
+def _value_and_grad(objective, params, paths, scene, model, config, smoothing, threshold, stop=None, film=None):
     names = tuple(paths)  # paths: {name: attribute path}; jax reorders dicts, so match by name
 
     def fn(p):
         replaced = eqx.tree_at(lambda s: [_get(s, paths[name]) for name in names], scene, [p[name] for name in names])
-        return _evaluate(objective, replaced, model, config, smoothing, threshold, stop)
+        return _evaluate(objective, replaced, model, config, smoothing, threshold, stop, film)
 
     return _differentiate(fn, params, _forward(config))
 
@@ -240,14 +240,14 @@ def bounce_for(objective, bounce: BounceStop | None) -> BounceStop | None:
     return None if bounce is None else traced_stop(bounce)
 
 
-def _differentiable(objective, scene, wrt, model, config, smoothing, threshold, bounce=None) -> GradientResult:
+def _differentiable(objective, scene, wrt, model, config, smoothing, threshold, bounce=None, film=None) -> GradientResult:
     names, paths = _check_wrt(scene, wrt)
     scene = _as_arrays(scene)
     params = {name: _get(scene, path) for name, path in zip(names, paths)}
     stop = bounce_for(objective, bounce)
     value, grads, status = _aot.call(
         "value_and_grad", _value_and_grad, objective_function(objective), params, dict(zip(names, paths)), scene, model, gradient_config(config),
-        smoothing, threshold, stop
+        smoothing, threshold, stop, None if film is None else _as_arrays(film)
     )
     return _package(value, {name: grads[name] for name in names}, status, stop is not None)  # in the order asked
 
@@ -273,6 +273,7 @@ def value_and_grad(
     contact_threshold: float | None = None,
     bounce: BounceStop | None = None,
     roughness: float | None = None,
+    film=None,
 ) -> GradientResult:
     """Objective of a scene and its gradient with respect to the parameters ``wrt``.
 
@@ -290,11 +291,14 @@ def value_and_grad(
     D(0)); its value is in the solver's units (H or T). roughness: the same threshold under the
     name of what it models, a roughness height [m] of a physical scene (the contact area is
     then the area where the end gap is below the roughness); give it or contact_threshold.
+    film: the film model (``IncompressibleFilm`` when None; docs/model.md section 20); its groups
+    are held fixed (they do not follow the scene's P and H under the derivative).
     """
+    film = checked_film(film)
     contact_threshold = contact_threshold_of(scene, contact_threshold, roughness)
     _check_inputs(scene, wrt, config, grid, model)
     model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
-    return _differentiable(objective, scene, wrt, model, config, smoothing, threshold, bounce)
+    return _differentiable(objective, scene, wrt, model, config, smoothing, threshold, bounce, film)
 
 
 def _check_inputs(scene, wrt, config, grid, model) -> None:
@@ -329,21 +333,21 @@ def _model_and_threshold(scene, grid, model, contact_threshold):
 
 
 @eqx.filter_jit
-def _value(objective, scene, model, config, smoothing, threshold, stop=None):
-    return _evaluate(objective, scene, model, config, smoothing, threshold, stop)
+def _value(objective, scene, model, config, smoothing, threshold, stop=None, film=None):
+    return _evaluate(objective, scene, model, config, smoothing, threshold, stop, film)
 
 
 def objective_value(objective, scene, *, config: SolverConfig | None = None, grid: GridConfig | None = None,
                     model: Discretisation | None = None, smoothing: Smoothing = Smoothing(),
                     contact_threshold: float | None = None, bounce: BounceStop | None = None,
-                    roughness: float | None = None) -> tuple[float, Status]:
+                    roughness: float | None = None, film=None) -> tuple[float, Status]:
     """(value, status) of the objective of ``value_and_grad`` without its derivative (a forward
     run: what the central differences of ``check_gradient`` evaluate); NaN for a failed run."""
     contact_threshold = contact_threshold_of(scene, contact_threshold, roughness)
     model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
     stop = bounce_for(objective, bounce)
     value, status = _value(objective_function(objective), _as_arrays(scene), model, gradient_config(config),
-                           smoothing, threshold, stop)
+                           smoothing, threshold, stop, None if film is None else _as_arrays(checked_film(film)))
     status = Status(int(status))
     ok = status in BOUNCE_SUCCESSES if stop is not None else status.ok
     return (float(value) if ok else float("nan")), status
@@ -361,6 +365,7 @@ def value_and_grad_dimensionless(
     smoothing: Smoothing = Smoothing(),
     contact_threshold: float = DEFAULT_CONTACT_THRESHOLD,
     bounce: BounceStop | None = None,
+    film=None,
 ) -> GradientResult:
     """Objective of the dimensionless problem (a PowerLaw or its n, St) and its gradient in n
     and/or St (``value_and_grad`` of a ``DimensionlessScene``)."""
@@ -373,4 +378,4 @@ def value_and_grad_dimensionless(
         raise ValueError(f"n={type(profile).__name__}: a dimensionless run takes a PowerLaw or its exponent n")
     scene = DimensionlessScene(profile, jnp.asarray(check_positive("stokes", stokes), dtype=jnp.float64))
     return value_and_grad(objective, scene, names, config=config, grid=grid, model=model, smoothing=smoothing,
-                          contact_threshold=contact_threshold, bounce=bounce)
+                          contact_threshold=contact_threshold, bounce=bounce, film=film)

@@ -34,10 +34,11 @@ differentiable (forward and reverse mode), as a Rosenbrock step through it needs
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 
 from ._types import Array, Float, State
-from ._dynamics import Discretisation, Forcing, gap, outer_gap, pressure, split_state
+from ._dynamics import Discretisation, Forcing, gap, outer_gap, pressure, split_state, vector_field
 from ._reynolds import face_conductance, face_pressure_jumps
 
 __all__ = ["ehl_jacobian", "film_jacobian_parts", "GapGuard"]
@@ -89,10 +90,13 @@ def ehl_jacobian(t, y: State, args) -> StateMatrix:
     ``args`` as the vector field's: (forcing, model), or the (forcing, model, contact_floor)
     that ``ehl_jax.solve`` hands its diffrax term (extra entries are ignored), so the function
     can be passed as a Rosenbrock solver's ``jacobian`` directly. The field has no explicit t
-    dependence; t is accepted for the diffrax signature.
+    dependence; t is accepted for the diffrax signature. A compressible film (docs/model.md
+    section 20) takes ``jax.jacfwd`` of the vector field instead: its film rate is a dense solve.
     """
     del t
     forcing, model = args[0], args[1]
+    if forcing.film.compressible:
+        return jax.jacfwd(lambda z: vector_field(0.0, z, (forcing, model)))(y)
     n = model.grid.size
     ginv, weights = model.kernel.inverse, model.grid.weights
     t1_ginv, (t2_d, t2_u, t2_l), g, q, c, dp, s = film_jacobian_parts(y, forcing, model)

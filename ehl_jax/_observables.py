@@ -12,7 +12,7 @@ import equinox as eqx
 import jax
 
 from ._dry_contact import contact_radius_at_force
-from ._dynamics import Discretisation, Forcing, StateView, gap, pressure, split_state
+from ._dynamics import Discretisation, Forcing, StateView, film_energy, gap, pressure, split_state
 from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area, smooth_max, soft_min
 from ._types import Cells, Scalar
 
@@ -46,10 +46,14 @@ def kinetic_energy(state: StateView) -> Scalar:
     return 0.5 * state.velocity**2
 
 
-def total_energy(state: StateView, model: Discretisation) -> Scalar:
-    """Kinetic + elastic + dissipated: 1/2 at the start, conserved by the exact dynamics."""
+def total_energy(state: StateView, model: Discretisation, forcing: Forcing | None = None) -> Scalar:
+    """Kinetic + elastic + dissipated (+ the film's stored energy of a compressible film, given
+    ``forcing``; docs/model.md section 20): 1/2 at the start, conserved by the exact dynamics."""
     p = pressure(state, model)
-    return kinetic_energy(state) + elastic_energy(model, p, state.displacement) + state.dissipated
+    total = kinetic_energy(state) + elastic_energy(model, p, state.displacement) + state.dissipated
+    if forcing is not None and forcing.film.compressible:
+        total = total + film_energy(state, forcing, model)
+    return total
 
 
 def rim_index(h: Cells):

@@ -9,7 +9,7 @@ import numpy as np
 
 from . import _aot
 from ._bounce import BounceObservables, BounceTrajectory, bounce_observables
-from ._dynamics import Discretisation, Forcing, gap, pressure, split_state
+from ._dynamics import Discretisation, Forcing, film_energy, gap, pressure, split_state
 from ._observables import Observables, elastic_energy, force, kinetic_energy, observe, total_energy
 from ._scales import Scales
 from ._solve import Trajectory, solver_message
@@ -32,6 +32,7 @@ class TimeSeries(eqx.Module):
     kinetic: np.ndarray
     elastic: np.ndarray
     dissipated: np.ndarray
+    film_energy: np.ndarray  # stored in a compressible film (docs/model.md section 20); 0 otherwise
     pressure: np.ndarray  # (times, cells)
     gap: np.ndarray  # (times, cells)
 
@@ -129,6 +130,7 @@ class SimulationResult(eqx.Module):
     bubble_volume_physical: float | None = None
     observables: Observables | None = None
     bounce: BounceResult | None = None
+    film_model: dict | None = None  # name and groups of the film model (docs/model.md section 20)
 
     @property
     def ok(self) -> bool:
@@ -160,6 +162,7 @@ def _series_values(y, forcing: Forcing, model: Discretisation) -> dict:
         kinetic=kinetic_energy(s),
         elastic=elastic_energy(model, p, s.displacement),
         dissipated=s.dissipated,
+        film_energy=film_energy(s, forcing, model),
         pressure=p,
         gap=h,
     )
@@ -186,7 +189,7 @@ def _result_values(trajectory: Trajectory, forcing: Forcing, model: Discretisati
         observables=observe(trajectory, forcing, model, scales, reference_exponent=n),
         series=jax.vmap(lambda y: _series_values(y, forcing, model))(filled),
         keep=keep,
-        total_energy=total_energy(state, model),
+        total_energy=total_energy(state, model, forcing),
         h=gap(state, forcing),
         p=pressure(state, model),
         u=state.displacement,
@@ -211,7 +214,7 @@ def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation
     series = TimeSeries(times=np.asarray(trajectory.save_times)[keep],
                         **{k: np.asarray(v)[keep] for k, v in values["series"].items()})
     totals = [float(values["total_energy"])]
-    totals += list(series.kinetic + series.elastic + series.dissipated)
+    totals += list(series.kinetic + series.elastic + series.dissipated + series.film_energy)
     energy_error = float(np.max(np.abs(np.asarray(totals) - 0.5)) / 0.5)
     physical = None
     if scales is not None:

@@ -17,7 +17,8 @@ import jax.numpy as jnp
 from ._types import Cells, Faces, Scalar
 from ._grid import RadialGrid
 
-__all__ = ["face_conductance", "face_pressure_jumps", "film_rate", "dissipation_rate"]
+__all__ = ["face_conductance", "face_gaps", "face_pressure_jumps", "face_means", "film_rate", "dissipation_rate",
+           "flux_divergence"]
 
 
 def face_conductance(grid: RadialGrid, gap: Cells, gap_out: Scalar) -> Faces:
@@ -26,6 +27,17 @@ def face_conductance(grid: RadialGrid, gap: Cells, gap_out: Scalar) -> Faces:
     gap_faces = jnp.concatenate([0.5 * (gap[1:] + gap[:-1]), gap_out[None]])
     spacing = jnp.concatenate([centres[1:] - centres[:-1], (faces[-1] - centres[-1])[None]])
     return faces[1:] * jnp.abs(gap_faces) ** 3 / spacing
+
+
+def face_gaps(gap: Cells, gap_out: Scalar) -> Faces:
+    """The gap on faces 1..N: the mean of the two cells, h_out on the outer face."""
+    return jnp.concatenate([0.5 * (gap[1:] + gap[:-1]), gap_out[None]])
+
+
+def face_means(values: Cells, outer) -> Faces:
+    """The mean of the two cells on faces 1..N, with the value ``outer`` beyond the outer face."""
+    beyond = jnp.asarray(outer, values.dtype)[None]
+    return 0.5 * (values + jnp.concatenate([values[1:], beyond]))
 
 
 def face_pressure_jumps(pressure: Cells) -> Faces:
@@ -44,3 +56,11 @@ def dissipation_rate(grid: RadialGrid, stokes: Scalar, gap: Cells, gap_out: Scal
     """Viscous dissipation 4 St int h^3 (dp/dr)^2 r dr, in units of m V0^2 per unit time."""
     jumps = face_pressure_jumps(pressure)
     return 4.0 * stokes * jnp.sum(face_conductance(grid, gap, gap_out) * jumps**2)
+
+
+def flux_divergence(grid: RadialGrid, stokes: Scalar, conductance: Faces, jumps: Faces) -> Cells:
+    """St (F_{j+1} - F_j) / w_j for face fluxes F = conductance * jumps (the axis face carries none):
+    the right-hand side d(rho h)/dt of a film of any face conductance (docs/model.md section 20)."""
+    flux = conductance * jumps
+    inflow = jnp.concatenate([jnp.zeros((1,), flux.dtype), flux[:-1]])
+    return stokes * (flux - inflow) / grid.weights

@@ -16,6 +16,7 @@ from ._checks import (PHI_LIMIT, QuasiStaticWarning, check_config, check_finite,
                       check_positive)
 from ._discretise import GridConfig, discretise
 from ._dynamics import Discretisation, profile_forcing
+from ._films import AbstractFilm, checked_film, film_groups
 from ._jacobian import GapGuard, ehl_jacobian
 from ._profiles import as_profile
 from ._rosenbrock import Rodas4, Rodas5P
@@ -117,18 +118,22 @@ def _as_arrays(tree):
 
 
 def _run(profile, stokes: float, config: SolverConfig, grid: GridConfig, model: Discretisation | None,
-         run_scales=None, stop: BounceStop | None = None) -> SimulationResult:
+         run_scales=None, stop: BounceStop | None = None, film: AbstractFilm | None = None) -> SimulationResult:
     check_config(config)
+    film = checked_film(film)
     if model is None:
         model = discretise(grid, profile, stokes, run_scales)
-    forcing = _forcing(model, _as_arrays(profile), jnp.asarray(stokes, dtype=jnp.float64), run_scales)
+    forcing = _forcing(model, _as_arrays(profile), jnp.asarray(stokes, dtype=jnp.float64), run_scales,
+                       _as_arrays(film))
     n = float(profile.reference_exponent)
     if stop is None:
         trajectory = solve(forcing, model, config)
-        return build_result(trajectory, forcing, model, n, config.initial_position, run_scales)
-    bounce = solve_bounce(forcing, model, config, stop)
-    result = build_result(bounce.approach, forcing, model, n, config.initial_position, run_scales)
-    return dataclasses.replace(result, bounce=build_bounce(bounce, forcing, model, run_scales))
+        result = build_result(trajectory, forcing, model, n, config.initial_position, run_scales)
+    else:
+        bounce = solve_bounce(forcing, model, config, stop)
+        result = build_result(bounce.approach, forcing, model, n, config.initial_position, run_scales)
+        result = dataclasses.replace(result, bounce=build_bounce(bounce, forcing, model, run_scales))
+    return dataclasses.replace(result, film_model=film_groups(film))
 
 
 def simulate_dimensionless(
@@ -141,6 +146,7 @@ def simulate_dimensionless(
     until: str = "rebound",
     stop_time: float | None = None,
     stop_gap: float | None = None,
+    film: AbstractFilm | None = None,
 ) -> SimulationResult:
     """Run the dimensionless problem at Stokes number St to rebound onset (docs/model.md section 4),
     or with ``until='separation'`` on through the bounce (section 19; ``result.bounce``).
@@ -148,12 +154,14 @@ def simulate_dimensionless(
     n: the exponent of the profile r^n / 2 (solver units), or a ``PowerLaw``.
     ``model`` (from ``discretise``) may be passed to reuse a grid and kernel across runs.
     stop_time (T from the start) or stop_gap (H) end the bounce at a fixed time or gap instead.
+    film: the film model (``IncompressibleFilm()`` when None; ``GasFilm``, ``CavitatingFilm``:
+    docs/model.md section 20).
     """
     profile = as_profile(n)
     stokes = check_positive("stokes", stokes)
     config = config or SolverConfig()
     stop = bounce_stop(until, stop_time, stop_gap, config)
-    return _run(profile, stokes, config, grid or GridConfig(), model, stop=stop)
+    return _run(profile, stokes, config, grid or GridConfig(), model, stop=stop, film=film)
 
 
 def check_scene(scene: Scene, *, warn: bool = True, stacklevel: int = 3) -> None:
@@ -185,12 +193,14 @@ def simulate(
     until: str = "rebound",
     stop_time: float | None = None,
     stop_gap: float | None = None,
+    film: AbstractFilm | None = None,
 ) -> SimulationResult:
     """Run a physical scene (SI units); the result carries the scales and physical volume.
 
     until='separation' runs on through the bounce (``result.bounce``: the restitution
     coefficient, docs/model.md section 19); stop_time [s, from the start] or stop_gap [m] end
-    it at a fixed time or gap instead.
+    it at a fixed time or gap instead. film: the film model in the scene's groups
+    (``gas_film(scales(scene), ...)``, ``cavitating_film(...)``; None: incompressible).
     """
     check_scene(scene)
     scene_scales = scales(scene)
@@ -201,7 +211,7 @@ def simulate(
                        None if stop_time is None else _ratio("stop_time", stop_time, scene_scales.time),
                        None if stop_gap is None else _ratio("stop_gap", stop_gap, scene_scales.height),
                        config)
-    result = _run(scene.profile, stokes, config, grid, model, scene_scales, stop)
+    result = _run(scene.profile, stokes, config, grid, model, scene_scales, stop, film)
     _warn_validity(scene, result)
     return result
 
@@ -231,12 +241,13 @@ def film_validity(scene: Scene, result: SimulationResult) -> dict:
 
 def _warn_validity(scene: Scene, result: SimulationResult) -> None:
     validity = film_validity(scene, result)
-    if validity["gas"] and validity["pressure_over_ambient"] > GAS_PRESSURE_RATIO:
+    model = (result.film_model or {}).get("name", "incompressible")
+    if validity["gas"] and model == "incompressible" and validity["pressure_over_ambient"] > GAS_PRESSURE_RATIO:
         warnings.warn(f"gas film (viscosity {float(scene.viscosity):.3g} Pa s): P / p_atm = "
                       f"{validity['pressure_over_ambient']:.3g} > {GAS_PRESSURE_RATIO}: the gas is compressed; "
                       "the incompressible film does not hold", FilmValidityWarning, stacklevel=3)
     suction = validity["suction_over_ambient"]
-    if not validity["gas"] and suction is not None and suction > 1.0:
+    if not validity["gas"] and model != "cavitating" and suction is not None and suction > 1.0:
         warnings.warn(f"liquid film: the suction |p_min| = {suction:.3g} p_atm exceeds p_atm - p_v; the film "
                       "would cavitate, which the intact film does not model", FilmValidityWarning, stacklevel=3)
 

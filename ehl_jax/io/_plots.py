@@ -107,7 +107,7 @@ def plot_bounce(result: SimulationResult, path) -> Path:
     ax_e.plot(s.times, s.kinetic, label="kinetic")
     ax_e.plot(s.times, s.elastic, label="elastic")
     ax_e.plot(s.times, s.dissipated, label="dissipated W")
-    ax_e.plot(s.times, s.kinetic + s.elastic + s.dissipated, "k--", lw=0.8, label="sum (1/2)")
+    ax_e.plot(s.times, s.kinetic + s.elastic + s.dissipated + s.film_energy, "k--", lw=0.8, label="sum (1/2)")
     for ax in (ax_m, ax_e):
         ax.axvline(result.t_end, color="0.4", ls=":", lw=0.8)
         if np.isfinite(bounce.t_contact_start) and np.isfinite(bounce.t_contact_end):
