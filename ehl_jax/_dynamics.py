@@ -14,6 +14,7 @@ p a single matrix-vector product with the precomputed inverse kernel.
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 
@@ -120,10 +121,21 @@ def vector_field(t, y: State, args: tuple[Forcing, Discretisation]) -> State:
     forcing, model = args
     state = split_state(y)
     if forcing.film.compressible:
-        h, p = gap(state, forcing), pressure(state, model)
-        du_dt, dw_dt = film_rates(forcing.film, model, forcing.stokes, h, outer_gap(state, forcing), p,
-                                  state.velocity)
-        return join_state(du_dt, state.velocity, 4.0 * jnp.sum(model.grid.weights * p), dw_dt)
+        intact = forcing.film.intact(pressure(state, model))
+        if intact is None:
+            return _compressible_field(state, forcing, model)
+        return jax.lax.cond(intact, lambda s: _incompressible_field(s, forcing, model),
+                            lambda s: _compressible_field(s, forcing, model), state)
+    return _incompressible_field(state, forcing, model)
+
+
+def _compressible_field(state: StateView, forcing: Forcing, model: Discretisation) -> State:
+    h, p = gap(state, forcing), pressure(state, model)
+    du_dt, dw_dt = film_rates(forcing.film, model, forcing.stokes, h, outer_gap(state, forcing), p, state.velocity)
+    return join_state(du_dt, state.velocity, 4.0 * jnp.sum(model.grid.weights * p), dw_dt)
+
+
+def _incompressible_field(state: StateView, forcing: Forcing, model: Discretisation) -> State:
     h = gap(state, forcing)
     h_out = outer_gap(state, forcing)
     p = pressure(state, model)

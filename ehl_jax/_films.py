@@ -55,6 +55,11 @@ class AbstractFilm(eqx.Module):
         """False only for the incompressible film, whose vector field is the one of section 14."""
         return True
 
+    def intact(self, p: Cells):
+        """None, or a boolean: True where the film is the incompressible one at this pressure (then
+        the vector field takes the incompressible path, bit for bit)."""
+        return None
+
     @abc.abstractmethod
     def density(self, p: Cells) -> tuple[Cells, Cells]:
         """(rho(p), d rho / dp)."""
@@ -162,6 +167,9 @@ class CavitatingFilm(AbstractFilm):
 
     def mobility(self, rho_faces, gap_faces):
         return rho_faces
+
+    def intact(self, p):
+        return jnp.all(p >= self.cavitation_pressure)
 
     def enthalpy(self, p):
         raw = (self.cavitation_pressure - p) / self.width

@@ -71,3 +71,23 @@ def rigid_paraboloid_tail(position, stokes, r_out):
     a = 2.0 / r_out**2
     d = np.asarray(position, dtype=float)
     return (np.log(d / (1 + a * d)) + 1 / (1 + a * d)) / stokes
+
+
+def slip_squeeze_force(gap, r_out, mean_free_path, stokes, velocity):
+    """Squeeze force F = 4 int p r dr of a rigid paraboloid h = D + r^2 / 2 moving at dh/dt = V through
+    an incompressible film with first-order slip, flux (h^3 + 6 ell h^2) dp/dr, p(R_out) = 0
+    (docs/model.md section 20; as R_out -> infinity Hocking's 1973 slip factor). With a = 6 ell,
+    p(h) = V / (2 St) (I(h) - I(h_R)), I(h) = -1 / (a h) + ln(1 + a / h) / a^2, and
+    F = (2 V / St) (A(h_R) - A(D) - I(h_R) (h_R - D)), A' = I. ell = 0: the no-slip closed form."""
+    h_r = gap + r_out**2 / 2
+    if mean_free_path == 0:
+        return -velocity / stokes * (r_out**2 / 2) ** 2 / (gap * h_r**2)
+    a = 6.0 * mean_free_path
+
+    def inner(h):
+        return -1.0 / (a * h) + math.log1p(a / h) / a**2
+
+    def antiderivative(h):
+        return -math.log(h) / a + ((h + a) * math.log(h + a) - h * math.log(h)) / a**2
+
+    return 2.0 * velocity / stokes * (antiderivative(h_r) - antiderivative(gap) - inner(h_r) * (h_r - gap))
