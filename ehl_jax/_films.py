@@ -34,7 +34,10 @@ from ._checks import check_finite, check_nonnegative, check_positive
 from ._types import Cells, Faces, Scalar
 
 __all__ = ["AbstractFilm", "IncompressibleFilm", "GasFilm", "CavitatingFilm", "SLIP_MODELS", "FILM_NAMES",
-           "film_groups", "CAVITATION_WIDTH", "checked_film", "gas_film", "cavitating_film"]
+           "film_groups", "CAVITATION_WIDTH", "checked_film", "gas_film", "cavitating_film", "Fluid", "FLUIDS",
+           "AMBIENT_PRESSURE", "scene_film"]
+
+AMBIENT_PRESSURE = 101325.0  # Pa
 
 SLIP_MODELS = ("none", "first-order")
 FILM_NAMES = ("incompressible", "gas", "cavitating")
@@ -224,3 +227,46 @@ def cavitating_film(scales, cavitation_pressure: float, ambient_pressure: float 
     if value > ambient:
         raise ValueError(f"cavitation_pressure={value!r} Pa: must not exceed the ambient pressure {ambient:g} Pa")
     return CavitatingFilm((value - ambient) / float(scales.pressure), width)
+
+
+class Fluid(eqx.Module):
+    """A film fluid at 20 C and 101.325 kPa (docs/model.md section 20, with sources): viscosity
+    [Pa s], whether it is a gas, its mean free path at ambient pressure [m] (gases) and its
+    cavitation pressure [Pa, absolute] (liquids: the vapour pressure)."""
+
+    viscosity: float
+    gas: bool
+    mean_free_path: float | None = None
+    cavitation_pressure: float | None = None
+
+
+FLUIDS = {
+    "air": Fluid(1.81e-5, True, mean_free_path=68e-9),
+    "water": Fluid(1.002e-3, False, cavitation_pressure=2339.0),
+    "glycerol": Fluid(1.41, False, cavitation_pressure=0.0),
+    "silicone-oil": Fluid(0.0965, False, cavitation_pressure=0.0),
+}
+
+
+def scene_film(kind: str, scales, *, gas: bool, ambient_pressure: float = AMBIENT_PRESSURE,
+               mean_free_path: float | None = None, cavitation_pressure: float | None = None,
+               slip: str = "first-order") -> AbstractFilm:
+    """The film model ``kind`` ('incompressible', 'gas', 'cavitating') of a physical scene from its
+    fluid's properties (SI); ValueError naming the input where the fluid contradicts the model
+    (a gas film of a liquid, a cavitating gas) or a property is missing or out of range."""
+    if kind not in FILM_NAMES:
+        raise ValueError(f"film={kind!r}: allowed are {', '.join(FILM_NAMES)}")
+    check_positive("ambient_pressure", ambient_pressure, "Pa")
+    if kind == "incompressible":
+        return IncompressibleFilm()
+    if kind == "gas":
+        if not gas:
+            raise ValueError("film='gas': the fluid is a liquid; a gas film needs a gas (e.g. fluid 'air')")
+        if mean_free_path is None:
+            raise ValueError("mean_free_path: needed for the gas film (in m, at the ambient pressure)")
+        return gas_film(scales, ambient_pressure, mean_free_path, slip)
+    if gas:
+        raise ValueError("film='cavitating': the fluid is a gas; a gas does not cavitate (use film 'gas')")
+    if cavitation_pressure is None:
+        raise ValueError("cavitation_pressure: needed for the cavitating film (absolute, in Pa)")
+    return cavitating_film(scales, cavitation_pressure, ambient_pressure)

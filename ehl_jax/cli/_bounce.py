@@ -73,6 +73,7 @@ def cmd_bounce(args) -> int:
     from ehl_jax.io import atomic_dir, config_to_dict, plot_bounce, versions, write_bounce
 
     scene = _main._scene(args)
+    film, fluid = _main._film(args, scene)
     grid, config = _main._configs(args)
     stops = _stops(args)
     out = _main._out(args)
@@ -87,13 +88,15 @@ def cmd_bounce(args) -> int:
         stokes = float(ehl_jax.scales(scene).stokes)
     print(f"compiling and running the bounce n={n:g}, St={stokes:.6g}, N={grid.n_cells} "
           "(first run compiles, ~15-25 s)", flush=True)
-    result, wall_s = _main._run_scene(scene, n, stokes, grid, config, **stops)
+    result, wall_s = _main._run_scene(scene, n, stokes, grid, config, film=film, **stops)
+    record = _main.film_record(result, fluid)
     print(_summary(result, wall_s))
+    print(f"  film model  {_main._film_line(record)}")
     check = _outer_film(args, scene, n, stokes, grid, config, stops, result)
     extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions(),
                  stop=dict(kind="separation" if args.stop_time is None and args.stop_gap is None
                            else "time" if args.stop_time is not None else "gap",
-                           stop_time=args.stop_time, stop_gap=args.stop_gap))
+                           stop_time=args.stop_time, stop_gap=args.stop_gap), film_model=record)
     if scene is not None:
         extra["validity"] = ehl_jax.film_validity(scene, result)
     if check is not None:

@@ -63,6 +63,10 @@ OBJECTIVES = (
     "min_pressure",
 )
 SCENE_FIELDS = ("n", "k", "approach_speed", "mass", "e_star", "viscosity")
+# ehl_jax._films.FLUIDS, FILM_NAMES and SLIP_MODELS
+FLUID_NAMES = ("air", "water", "glycerol", "silicone-oil")
+FILM_NAMES = ("incompressible", "gas", "cavitating")
+SLIP_MODELS = ("none", "first-order")
 DIMENSIONLESS_FIELDS = ("n", "stokes")
 PHI_LIMIT = 0.1
 
@@ -159,6 +163,23 @@ def _add_numerics(p):
     return num
 
 
+def _add_film(p) -> None:
+    """The fluid and the film model of a physical scene (docs/model.md section 20)."""
+    film = p.add_argument_group("fluid and film model (physical scene)")
+    film.add_argument("--fluid", choices=FLUID_NAMES,
+                      help="the film fluid at 20 C: its viscosity (unless --eta), mean free path, cavitation pressure")
+    film.add_argument("--film", choices=FILM_NAMES,
+                      help="force the film model (default incompressible; gas: compressible with slip; "
+                           "cavitating: a liquid that cavitates)")
+    film.add_argument("--ambient-pressure", type=float, metavar="PA", help="ambient pressure [Pa] (default 101325)")
+    film.add_argument("--mean-free-path", type=float, metavar="M",
+                      help="mean free path of the gas at the ambient pressure [m] (air: 68e-9)")
+    film.add_argument("--cavitation-pressure", type=float, metavar="PA",
+                      help="absolute cavitation pressure of the liquid [Pa] (water: its vapour pressure, 2339)")
+    film.add_argument("--slip", choices=SLIP_MODELS, default="first-order",
+                      help="gas film flow factor: none (Q = 1) or first-order (Q = 1 + 6 Kn; default)")
+
+
 def _add_simulate(sub) -> None:
     p = sub.add_parser(
         "simulate",
@@ -170,6 +191,7 @@ def _add_simulate(sub) -> None:
         ),
     )
     _add_point(p)
+    _add_film(p)
     _add_numerics(p)
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output folder (default {DEFAULT_OUT})")
     _add_cache_flag(p)
@@ -240,6 +262,7 @@ def _add_bounce(sub) -> None:
         ),
     )
     _add_point(p)
+    _add_film(p)
     _add_numerics(p)
     stop = p.add_argument_group("stop (instead of the return to D(0); give at most one)")
     stop.add_argument("--stop-time", type=float, metavar="T",
@@ -430,9 +453,14 @@ def _scene(args):
         if optional:
             raise ValueError(f"{', '.join(optional)}: only with a physical scene ({_NEEDED})")
         return None
+    if getattr(args, "fluid", None) is not None and args.eta is None:
+        from ehl_jax._films import FLUIDS
+
+        args.eta = FLUIDS[args.fluid].viscosity
     missing = [flag for flag, attr, _ in PHYSICAL_FLAGS if getattr(args, attr) is None]
     if missing:
-        raise ValueError(f"{', '.join(missing)}: missing; a physical scene needs all of {_NEEDED}")
+        raise ValueError(f"{', '.join(missing)}: missing; a physical scene needs all of {_NEEDED} "
+                         "(--eta may come from --fluid)")
     fields = {
         field: check_positive(flag.lstrip("-"), getattr(args, attr)) for flag, attr, field in PHYSICAL_FLAGS
     }
@@ -466,6 +494,82 @@ def _tabulated_scene(args):
         raise ValueError(f"{', '.join(missing)}: missing; a tabulated scene needs all of --V --mass --e-star --eta")
     fields = {field: check_positive(flag.lstrip("-"), getattr(args, attr)) for flag, attr, field in needed}
     return ehl_jax.Scene(read_profile_csv(args.profile), **fields, **_solid(args))
+
+
+_FILM_FLAGS = (("--fluid", "fluid"), ("--film", "film"), ("--ambient-pressure", "ambient_pressure"),
+               ("--mean-free-path", "mean_free_path"), ("--cavitation-pressure", "cavitation_pressure"))
+
+
+def _film(args, scene):
+    """(film model, its record for result.json) of the fluid and film flags; (None, None) without
+    them. ValueError naming the flag for a bad value or a model the fluid contradicts."""
+    given = [flag for flag, attr in _FILM_FLAGS if getattr(args, attr, None) is not None]
+    if not given:
+        return None, None
+    if scene is None:
+        raise ValueError(f"{', '.join(given)}: only with a physical scene ({_NEEDED})")
+    import ehl_jax
+    from ehl_jax._checks import check_finite, check_nonnegative
+    from ehl_jax._films import AMBIENT_PRESSURE, FLUIDS, scene_film
+    from ehl_jax._simulate import GAS_VISCOSITY
+
+    fluid = FLUIDS.get(args.fluid)
+    ambient = AMBIENT_PRESSURE if args.ambient_pressure is None else \
+        check_positive("--ambient-pressure", args.ambient_pressure)
+    path = fluid.mean_free_path if fluid is not None else None
+    if args.mean_free_path is not None:
+        path = check_nonnegative("--mean-free-path", args.mean_free_path, "m")
+    cavitation = fluid.cavitation_pressure if fluid is not None else None
+    if args.cavitation_pressure is not None:
+        cavitation = check_finite("--cavitation-pressure", args.cavitation_pressure, "Pa, absolute")
+        if not 0 <= cavitation <= ambient:
+            raise ValueError(f"--cavitation-pressure={cavitation!r}: must lie in [0, {ambient:g}] Pa (absolute; "
+                             "a liquid cavitates at or below the ambient pressure)")
+    gas = fluid.gas if fluid is not None else float(scene.viscosity) < GAS_VISCOSITY
+    kind = args.film or "incompressible"
+    what = f"--fluid {args.fluid}" if fluid is not None else f"--eta {float(scene.viscosity):g} Pa s"
+    if kind == "gas" and not gas:
+        raise ValueError(f"--film gas: {what} is a liquid; the gas film needs a gas (e.g. --fluid air)")
+    if kind == "cavitating" and gas:
+        raise ValueError(f"--film cavitating: {what} is a gas, which does not cavitate (use --film gas)")
+    if kind == "gas" and path is None:
+        raise ValueError("--mean-free-path: needed for --film gas (or --fluid air)")
+    if kind == "cavitating" and cavitation is None:
+        raise ValueError("--cavitation-pressure: needed for --film cavitating (or --fluid water, ...)")
+    film = scene_film(kind, ehl_jax.scales(scene), gas=gas, ambient_pressure=ambient, mean_free_path=path,
+                      cavitation_pressure=cavitation, slip=args.slip)
+    record = dict(fluid=args.fluid, gas=gas, viscosity=float(scene.viscosity), ambient_pressure=ambient,
+                  mean_free_path=path, cavitation_pressure=cavitation)
+    return film, record
+
+
+def film_record(result, fluid: dict | None) -> dict:
+    """result.json's ``film_model``: the model's name and groups, the fluid's properties (SI) and
+    the groups that say how far the scene is from the incompressible film: P / p_atm, the largest
+    Knudsen number of the end state lambda p_atm / (p_a h) (a gas) and the bounce's suction."""
+    out = dict(result.film_model or {"name": "incompressible"})
+    if fluid is None:
+        return out
+    out["fluid"] = fluid
+    pressure, height = float(result.scales.pressure), float(result.scales.height)
+    out["pressure_over_ambient"] = pressure / fluid["ambient_pressure"]
+    if fluid["gas"] and fluid["mean_free_path"] is not None:
+        import numpy as np
+
+        absolute = fluid["ambient_pressure"] + pressure * np.asarray(result.p)
+        gap = height * np.asarray(result.h)
+        out["knudsen_max_end"] = float(np.max(fluid["mean_free_path"] * fluid["ambient_pressure"] / (absolute * gap)))
+    if result.bounce is not None and result.bounce.ok:
+        out["min_pressure_absolute"] = fluid["ambient_pressure"] + result.bounce.min_pressure * pressure
+    return out
+
+
+def _film_line(record: dict) -> str:
+    groups = ", ".join(f"{k}={_fmt(v, 4) if isinstance(v, float) else v}" for k, v in record.items()
+                       if k not in ("name", "fluid"))
+    fluid = record.get("fluid") or {}
+    name = record["name"] + (f" ({fluid['fluid']})" if fluid.get("fluid") else "")
+    return f"{name}" + (f": {groups}" if groups else "")
 
 
 def _configs(args, *, scenes: int = 1, parameters: int = 0):
@@ -528,6 +632,7 @@ def _cmd_simulate(args) -> int:
     from ehl_jax.io import atomic_dir, config_to_dict, plot_summary, versions, write_result
 
     scene = _scene(args)
+    film, fluid = _film(args, scene)
     grid, config = _configs(args)
     out = _out(args)
     if scene is None:
@@ -542,10 +647,12 @@ def _cmd_simulate(args) -> int:
         f"compiling and running n={n:g}, St={stokes:.6g}, N={grid.n_cells} (first run compiles, ~5-10 s)",
         flush=True,
     )
-    result, wall_s = _run_scene(scene, n, stokes, grid, config)
+    result, wall_s = _run_scene(scene, n, stokes, grid, config, film=film)
+    record = film_record(result, fluid)
     print(_summary(result, wall_s, phi))
+    print(f"  film model  {_film_line(record)}")
 
-    extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions())
+    extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions(), film_model=record)
     if phi is not None:
         extra["phi"] = phi
     with atomic_dir(out) as tmp:
@@ -555,7 +662,7 @@ def _cmd_simulate(args) -> int:
     return 0 if result.ok else 1
 
 
-def _run_scene(scene, n, stokes, grid, config, **stops):
+def _run_scene(scene, n, stokes, grid, config, film=None, **stops):
     """(result, wall seconds) of a dimensionless (scene None) or physical run; the model-validity
     warnings (quasi-static, film) are printed as 'warning:' lines on stderr."""
     import ehl_jax
@@ -567,7 +674,7 @@ def _run_scene(scene, n, stokes, grid, config, **stops):
         if scene is None:
             result = ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, **stops)
         else:
-            result = ehl_jax.simulate(scene, config=config, grid=grid, **stops)
+            result = ehl_jax.simulate(scene, config=config, grid=grid, film=film, **stops)
     wall_s = time.perf_counter() - start
     sys.stdout.flush()
     for warning in caught:

@@ -144,6 +144,8 @@ def result_to_dict(result: SimulationResult, **extra) -> dict:
     if result.scales is not None:
         out["scales"] = scales_to_dict(result.scales)
         out["bubble_volume_physical"] = result.bubble_volume_physical
+    if result.film_model is not None:
+        out["film_model"] = result.film_model
     out.update(extra)
     return _jsonable(out)
 
