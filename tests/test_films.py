@@ -197,3 +197,58 @@ def test_bad_film_input():
     film = gas_film(scales, 101325.0, 68e-9)
     assert film.ambient == pytest.approx(101325.0 / float(scales.pressure))
     assert film.mean_free_path == pytest.approx(68e-9 / float(scales.height))
+
+
+AIR_SCENE = ["--n", "2", "--k", "7.1e-3", "--V", "0.05", "--mass", "1.7e-3", "--e-star", "1.4e6"]
+
+
+@pytest.mark.parametrize("argv, names", [
+    (["--fluid", "mercury"], ["--fluid", "mercury"]),
+    (["--fluid", "air", "--ambient-pressure", "0"], ["--ambient-pressure", "> 0"]),
+    (["--fluid", "air", "--ambient-pressure=-1e5"], ["--ambient-pressure", "> 0"]),
+    (["--fluid", "air", "--film", "gas", "--mean-free-path=-1e-9"], ["--mean-free-path", ">= 0"]),
+    (["--fluid", "water", "--film", "cavitating", "--cavitation-pressure", "2e5"], ["--cavitation-pressure", "101325"]),
+    (["--fluid", "water", "--film", "gas"], ["--film gas", "liquid"]),
+    (["--eta", "1e-3", "--film", "gas", "--mean-free-path", "1e-8"], ["--film gas", "liquid"]),
+    (["--fluid", "air", "--film", "cavitating"], ["--film cavitating", "gas"]),
+    (["--eta", "1.8e-5", "--film", "gas"], ["--mean-free-path"]),
+    (["--film", "fluid"], ["--film"]),
+])
+def test_bad_fluid_input_exits_2_naming_it(argv, names, tmp_path, capsys):
+    from ehl_jax.cli import main
+
+    assert main(["simulate", *AIR_SCENE, *argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("error:") == 1 and all(name in err for name in names), err
+    assert not (tmp_path / "out").exists()
+
+
+def test_film_flags_need_a_physical_scene(tmp_path, capsys):
+    from ehl_jax.cli import main
+
+    assert main(["simulate", "--stokes", "100", "--fluid", "air", "--out", str(tmp_path / "out")]) == 2
+    assert "--fluid" in capsys.readouterr().err
+
+
+def test_cli_fluid_table_is_the_library_s():
+    from ehl_jax._films import FILM_NAMES, FLUIDS, SLIP_MODELS
+    from ehl_jax.cli import _main
+
+    assert _main.FLUID_NAMES == tuple(FLUIDS) and _main.FILM_NAMES == FILM_NAMES
+    assert _main.SLIP_MODELS == SLIP_MODELS
+
+
+def test_cli_gas_film_writes_its_model(tmp_path):
+    from cli_helpers import run_cli, strict_json
+
+    code, text = run_cli(["simulate", *AIR_SCENE, "--fluid", "air", "--film", "gas", "--grid", "64",
+                          "--out", str(tmp_path / "out")])
+    assert code == 0 and "film model  gas (air)" in text
+    data = strict_json(tmp_path / "out" / "result.json")
+    record = data["film_model"]
+    pressure, height = data["scales"]["pressure"], data["scales"]["height"]
+    assert record["name"] == "gas" and record["slip"] == "first-order"
+    assert record["ambient"] == pytest.approx(101325.0 / pressure, rel=1e-12)
+    assert record["mean_free_path"] == pytest.approx(68e-9 / height, rel=1e-12)
+    assert record["fluid"]["viscosity"] == 1.81e-5 and record["pressure_over_ambient"] == pytest.approx(1 / record["ambient"])
+    assert record["knudsen_max_end"] > 0
