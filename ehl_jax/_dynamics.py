@@ -88,6 +88,23 @@ def pressure(state: StateView, model: Discretisation) -> Cells:
     return model.kernel.inverse @ state.displacement
 
 
+@jax.custom_jvp
+def mass_balance_solve(diagonal: Cells, scale: Cells, ginv, rhs: Cells) -> Cells:
+    """x = (diag(a) + diag(b) G^-1)^-1 rhs by one LU (docs/model.md section 20). Its tangent is
+    M^-1 (d rhs - da x - db (G^-1 x)), with the primal's LU: under jax.jacfwd the N tangents cost
+    N pairs of triangular solves, not N differentiated N x N matrices (G^-1 is constant)."""
+    return jsl.lu_solve(jsl.lu_factor(jnp.diag(diagonal) + scale[:, None] * ginv), rhs)
+
+
+@mass_balance_solve.defjvp
+def _mass_balance_solve_jvp(primals, tangents):
+    diagonal, scale, ginv, rhs = primals
+    d_diagonal, d_scale, _, d_rhs = tangents
+    lu = jsl.lu_factor(jnp.diag(diagonal) + scale[:, None] * ginv)
+    x = jsl.lu_solve(lu, rhs)
+    return x, jsl.lu_solve(lu, d_rhs - d_diagonal * x - d_scale * (ginv @ x))
+
+
 def film_rates(film: AbstractFilm, model: Discretisation, stokes: Scalar, h: Cells, h_out: Scalar, p: Cells,
                velocity: Scalar) -> tuple[Cells, Scalar]:
     """(du/dt, dW/dt) of a compressible film (docs/model.md section 20).
@@ -102,8 +119,7 @@ def film_rates(film: AbstractFilm, model: Discretisation, stokes: Scalar, h: Cel
     mobility = film.mobility(face_means(rho, outer_rho[0]), face_gaps(h, h_out))
     conductance = mobility * face_conductance(model.grid, h, h_out)
     rate = flux_divergence(model.grid, stokes, conductance, face_pressure_jumps(p))
-    matrix = jnp.diag(rho) + (h * drho)[:, None] * model.kernel.inverse
-    du_dt = jsl.solve(matrix, rate - rho * velocity)
+    du_dt = mass_balance_solve(rho, h * drho, model.kernel.inverse, rate - rho * velocity)
     dw_dt = 4.0 * stokes * jnp.sum(conductance * face_pressure_jumps(p) * face_pressure_jumps(film.enthalpy(p)))
     return du_dt, dw_dt
 
