@@ -69,8 +69,8 @@ def air_scene(cells: int) -> tuple[list, dict]:
                          t_end=finite_or_none(result.t_end), knudsen_max_end=finite_or_none(float(np.max(knudsen))),
                          energy_error=finite_or_none(result.energy_error), steps=result.steps_accepted,
                          rejected=result.steps_rejected, wall_s=wall))
-        profiles[label] = dict(r=result.r * float(sc.radius), p=result.p * float(sc.pressure),
-                               h=result.h * float(sc.height))
+        profiles[label] = dict(r=list(result.r * float(sc.radius)), p=list(result.p * float(sc.pressure)),
+                               h=list(result.h * float(sc.height)))
         print(rows[-1], flush=True)
     return rows, dict(profiles=profiles, pressure_over_ambient=float(sc.pressure) / AMBIENT_PRESSURE,
                       stokes=float(sc.stokes))
@@ -125,11 +125,12 @@ def plot(profiles: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (ax_p, ax_h) = plt.subplots(1, 2, figsize=(10, 4))
-    for label, prof in profiles.items():
-        ax_p.plot(prof["r"] * 1e3, prof["p"] / 1e3, label=label)
-        ax_h.semilogy(prof["r"] * 1e3, prof["h"] * 1e9, label=label)
-    ax_p.set(xlabel="r [mm]", ylabel="gauge pressure [kPa]", title="end of the approach (air scene)")
-    ax_h.set(xlabel="r [mm]", ylabel="gap [nm]", xlim=(0, 1.5 * max(np.max(p["r"]) for p in profiles.values()) / 4))
+    for (label, prof), style in zip(profiles.items(), ("-", "--", ":")):
+        r = np.asarray(prof["r"]) * 1e3
+        ax_p.plot(r, np.asarray(prof["p"]) / 1e3, style, label=label)
+        ax_h.semilogy(r, np.asarray(prof["h"]) * 1e9, style, label=label)
+    ax_p.set(xlabel="r [mm]", ylabel="gauge pressure [kPa]", title="end of the approach (air scene)", xlim=(0, 1.2))
+    ax_h.set(xlabel="r [mm]", ylabel="gap [nm]", xlim=(0, 1.2), ylim=(5, 1e5))
     ax_h.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -138,16 +139,21 @@ def plot(profiles: dict, path: Path) -> None:
 
 def main(argv=None) -> int:
     parser = benchmark_parser(__doc__.splitlines()[0], "48 cells, N = 64 only for the costs")
+    parser.add_argument("--replot", action="store_true", help="redraw the PNG from the JSON")
     args = parser.parse_args(argv)
+    name = "film_models_quick" if args.quick else "film_models"
+    if args.replot:
+        import json
+
+        plot(json.loads((args.out / f"{name}.json").read_text())["air_scene"]["profiles"], args.out / f"{name}.png")
+        return 0
     pin_one_core()
     cells = 48 if args.quick else 200
     air, extra = air_scene(cells)
     water = water_bounce(cells)
     costs = field_costs((64,) if args.quick else (64, 200))
-    payload = dict(machine=machine_info(), cells=cells, air_scene=dict(scene=SOLID, **{k: v for k, v in extra.items()
-                                                                                    if k != "profiles"}, rows=air),
+    payload = dict(machine=machine_info(), cells=cells, air_scene=dict(scene=SOLID, **extra, rows=air),
                    water_bounce=water, field_costs=costs)
-    name = "film_models_quick" if args.quick else "film_models"
     write_json(args.out / f"{name}.json", payload)
     plot(extra["profiles"], args.out / f"{name}.png")
     return 0

@@ -30,6 +30,7 @@ from . import _aot
 from ._bounce import BounceStop, bounce_observables, bounce_trajectory, traced_stop
 from ._checks import check_config, check_grid, check_positive
 from ._discretise import GridConfig, discretise
+from ._films import checked_film
 from ._dynamics import Discretisation, profile_forcing
 from ._observables import DEFAULT_CONTACT_THRESHOLD, Observables, observe
 from ._profiles import AbstractProfile, PowerLaw, as_profile

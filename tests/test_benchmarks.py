@@ -33,6 +33,7 @@ SCRIPTS = {
     "gradient_solvers": "gradient_solvers.json",
     "default_run": "default_run.json",
     "cold_start": "cold_start_quick.json",
+    "film_models": "film_models_quick.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -53,7 +54,7 @@ def _load(name):
 # quick presets over about a minute on the 2-core machine: in the slow run (pytest -m slow)
 SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "bounce_energy",
         "gradient_solvers", "cost", "executor", "stability", "forward",
-        "cold_start"}
+        "cold_start", "film_models"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SCRIPTS)])

@@ -252,3 +252,23 @@ def test_cli_gas_film_writes_its_model(tmp_path):
     assert record["mean_free_path"] == pytest.approx(68e-9 / height, rel=1e-12)
     assert record["fluid"]["viscosity"] == 1.81e-5 and record["pressure_over_ambient"] == pytest.approx(1 / record["ambient"])
     assert record["knudsen_max_end"] > 0
+
+
+@pytest.mark.slow
+def test_gas_film_gradient_against_central_differences():
+    import diffrax as dfx
+
+    from ehl_jax._gradients import objective_value
+
+    # the film's groups are held fixed; the gradient flows through its dense solve (its own tangent)
+    model = ehl_jax.discretise(GridConfig(n_cells=32), 2.0, 300.0)  # one grid for the differences
+    film = GasFilm(2.0, 0.01)
+    config = ehl_jax.SolverConfig(rtol=1e-9, atol=1e-9)
+    grad = ehl_jax.value_and_grad_dimensionless("bubble_volume", 2.0, 300.0, ("stokes",), model=model, film=film,
+                                                config=ehl_jax.SolverConfig(rtol=1e-9, atol=1e-9,
+                                                                            adjoint=dfx.ForwardMode()))
+    step = 1e-4 * 300.0
+    values = [objective_value("bubble_volume", ehl_jax.DimensionlessScene(ehl_jax.PowerLaw(2.0), 300.0 + s),
+                              model=model, film=film, config=config)[0] for s in (-step, step)]
+    # central differences: O(step^2) and the solver's 1e-9 noise over 2 step (measured 8e-6 relative)
+    assert grad.gradient["stokes"] == pytest.approx((values[1] - values[0]) / (2 * step), rel=1e-4)

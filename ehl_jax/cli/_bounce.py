@@ -41,7 +41,7 @@ def _stops(args) -> dict:
     return dict(until="separation", stop_time=args.stop_time, stop_gap=args.stop_gap)
 
 
-def _outer_film(args, scene, n, stokes, grid, config, stops, result):
+def _outer_film(args, scene, n, stokes, grid, config, stops, result, film=None):
     """For n < 4/3 (and no body radius): rerun at 1.5 R_out and warn if e moves beyond --accuracy."""
     import dataclasses
 
@@ -54,7 +54,7 @@ def _outer_film(args, scene, n, stokes, grid, config, stops, result):
         wider = dataclasses.replace(grid, r_out=r_out)
         if scene is None:
             return ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=wider, **stops)
-        return ehl_jax.simulate(scene, config=config, grid=wider, **stops)
+        return ehl_jax.simulate(scene, config=config, grid=wider, film=film, **stops)
 
     print(f"n = {n:g} < 4/3: rerunning at 1.5 x R_out (the outer film's drag grows like R_out^(4 - 3n))", flush=True)
     check = ehl_jax.outer_film_check(result, rerun, float(grid.r_out))
@@ -92,7 +92,7 @@ def cmd_bounce(args) -> int:
     record = _main.film_record(result, fluid)
     print(_summary(result, wall_s))
     print(f"  film model  {_main._film_line(record)}")
-    check = _outer_film(args, scene, n, stokes, grid, config, stops, result)
+    check = _outer_film(args, scene, n, stokes, grid, config, stops, result, film)
     extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions(),
                  stop=dict(kind="separation" if args.stop_time is None and args.stop_gap is None
                            else "time" if args.stop_time is not None else "gap",
