@@ -51,6 +51,7 @@ class BounceSeries(eqx.Module):
     kinetic: np.ndarray
     elastic: np.ndarray
     dissipated: np.ndarray
+    film_energy: np.ndarray  # stored in a compressible film (docs/model.md section 20); 0 otherwise
 
 
 class BounceResult(eqx.Module):
@@ -261,7 +262,7 @@ _BOUNCE_MESSAGES = {
 }
 
 
-def _bounce_series(trajectory: BounceTrajectory, model: Discretisation) -> BounceSeries:
+def _bounce_series(trajectory: BounceTrajectory, forcing: Forcing, model: Discretisation) -> BounceSeries:
     times = np.concatenate([np.asarray(trajectory.approach_step_times), np.asarray(trajectory.step_times)])
     states = np.concatenate([np.asarray(trajectory.approach_step_states), np.asarray(trajectory.step_states)])
     keep = np.isfinite(times) & np.all(np.isfinite(states), axis=1)
@@ -276,6 +277,8 @@ def _bounce_series(trajectory: BounceTrajectory, model: Discretisation) -> Bounc
         kinetic=0.5 * states[:, -2] ** 2,
         elastic=2.0 * np.sum(weights * p * u, axis=1),
         dissipated=states[:, -1],
+        film_energy=(np.asarray(jax.vmap(lambda y: film_energy(split_state(y), forcing, model))(jnp.asarray(states)))
+                     if forcing.film.compressible else np.zeros(len(times))),
     )
 
 
@@ -309,6 +312,6 @@ def build_bounce(trajectory: BounceTrajectory, forcing: Forcing, model: Discreti
         stop_gap=float(trajectory.stop_gap),
         steps_accepted=int(trajectory.steps_accepted),
         steps_rejected=int(trajectory.steps_rejected),
-        series=_bounce_series(trajectory, model),
+        series=_bounce_series(trajectory, forcing, model),
         min_pressure_physical=physical,
     )

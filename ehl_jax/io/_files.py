@@ -51,6 +51,7 @@ _SERIES_FIELDS = (
     "kinetic",
     "elastic",
     "dissipated",
+    "film_energy",
     "pressure",
     "gap",
 )
@@ -153,7 +154,7 @@ def result_to_dict(result: SimulationResult, **extra) -> dict:
 def write_result(result: SimulationResult, out_dir, **extra) -> tuple[Path, Path]:
     """Write ``out_dir/result.json`` (``result_to_dict(result, **extra)``) and
     ``out_dir/result.npz`` (r, h, p, u at the end and the time series: times, position,
-    velocity, force, u_center, h_center, h_min, kinetic, elastic, dissipated, and pressure and
+    velocity, force, u_center, h_center, h_min, kinetic, elastic, dissipated, film_energy, and pressure and
     gap of shape (times, cells)). Creates ``out_dir``; returns the two paths."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
