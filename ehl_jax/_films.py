@@ -4,7 +4,7 @@ Every model is a barotropic film written for the gauge pressure p (in P; what th
 feels, p = G^-1 u) with a density rho(p) (1 at ambient, p = 0) and a face mobility factor M
 that multiplies the face conductance r h^3 / s of section 11:
 
-    d(rho h)/dt = St (1/r) d/dr ( r M dp/dr ),   M = rho h^3 Q / h^3 .
+    d(rho h)/dt = St (1/r) d/dr ( r M h^3 dp/dr ),   M = rho Q (Q: the flow factor) .
 
 * ``IncompressibleFilm``: rho = 1, M = 1 (sections 4 and 11; the default, unchanged).
 * ``GasFilm``: the isothermal compressible Reynolds equation for the absolute pressure
