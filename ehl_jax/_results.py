@@ -9,7 +9,7 @@ import numpy as np
 
 from . import _aot
 from ._bounce import BounceObservables, BounceTrajectory, bounce_observables
-from ._dynamics import Discretisation, Forcing, gap, pressure, split_state
+from ._dynamics import Discretisation, Forcing, film_energy, gap, pressure, split_state
 from ._observables import Observables, elastic_energy, force, kinetic_energy, observe, total_energy
 from ._scales import Scales
 from ._solve import Trajectory, solver_message
@@ -32,6 +32,7 @@ class TimeSeries(eqx.Module):
     kinetic: np.ndarray
     elastic: np.ndarray
     dissipated: np.ndarray
+    film_energy: np.ndarray  # stored in a compressible film (docs/model.md section 20); 0 otherwise
     pressure: np.ndarray  # (times, cells)
     gap: np.ndarray  # (times, cells)
 
@@ -50,6 +51,7 @@ class BounceSeries(eqx.Module):
     kinetic: np.ndarray
     elastic: np.ndarray
     dissipated: np.ndarray
+    film_energy: np.ndarray  # stored in a compressible film (docs/model.md section 20); 0 otherwise
 
 
 class BounceResult(eqx.Module):
@@ -130,6 +132,7 @@ class SimulationResult(eqx.Module):
     bubble_volume_physical: float | None = None
     observables: Observables | None = None
     bounce: BounceResult | None = None
+    film_model: dict | None = None  # name and groups of the film model (docs/model.md section 20)
 
     @property
     def ok(self) -> bool:
@@ -189,6 +192,7 @@ def _series_values(y, forcing: Forcing, model: Discretisation) -> dict:
         kinetic=kinetic_energy(s),
         elastic=elastic_energy(model, p, s.displacement),
         dissipated=s.dissipated,
+        film_energy=film_energy(s, forcing, model),
         pressure=p,
         gap=h,
     )
@@ -215,7 +219,7 @@ def _result_values(trajectory: Trajectory, forcing: Forcing, model: Discretisati
         observables=observe(trajectory, forcing, model, scales, reference_exponent=n),
         series=jax.vmap(lambda y: _series_values(y, forcing, model))(filled),
         keep=keep,
-        total_energy=total_energy(state, model),
+        total_energy=total_energy(state, model, forcing),
         h=gap(state, forcing),
         p=pressure(state, model),
         u=state.displacement,
@@ -240,7 +244,7 @@ def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation
     series = TimeSeries(times=np.asarray(trajectory.save_times)[keep],
                         **{k: np.asarray(v)[keep] for k, v in values["series"].items()})
     totals = [float(values["total_energy"])]
-    totals += list(series.kinetic + series.elastic + series.dissipated)
+    totals += list(series.kinetic + series.elastic + series.dissipated + series.film_energy)
     energy_error = float(np.max(np.abs(np.asarray(totals) - 0.5)) / 0.5)
     physical = None
     if scales is not None:
@@ -288,7 +292,7 @@ _BOUNCE_MESSAGES = {
 }
 
 
-def _bounce_series(trajectory: BounceTrajectory, model: Discretisation) -> BounceSeries:
+def _bounce_series(trajectory: BounceTrajectory, forcing: Forcing, model: Discretisation) -> BounceSeries:
     times = np.concatenate([np.asarray(trajectory.approach_step_times), np.asarray(trajectory.step_times)])
     states = np.concatenate([np.asarray(trajectory.approach_step_states), np.asarray(trajectory.step_states)])
     keep = np.isfinite(times) & np.all(np.isfinite(states), axis=1)
@@ -303,6 +307,8 @@ def _bounce_series(trajectory: BounceTrajectory, model: Discretisation) -> Bounc
         kinetic=0.5 * states[:, -2] ** 2,
         elastic=2.0 * np.sum(weights * p * u, axis=1),
         dissipated=states[:, -1],
+        film_energy=(np.asarray(jax.vmap(lambda y: film_energy(split_state(y), forcing, model))(jnp.asarray(states)))
+                     if forcing.film.compressible else np.zeros(len(times))),
     )
 
 
@@ -336,6 +342,6 @@ def build_bounce(trajectory: BounceTrajectory, forcing: Forcing, model: Discreti
         stop_gap=float(trajectory.stop_gap),
         steps_accepted=int(trajectory.steps_accepted),
         steps_rejected=int(trajectory.steps_rejected),
-        series=_bounce_series(trajectory, model),
+        series=_bounce_series(trajectory, forcing, model),
         min_pressure_physical=physical,
     )
