@@ -35,6 +35,9 @@ HELP_TARGET_S = 0.5
 WARM_TARGET_S = 2.0
 
 
+DESIGN_GRID = 100  # cells of the design-step row (the optimiser's default grid)
+
+
 def _pin():
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -97,6 +100,17 @@ def measure(repeats: int, grid: int | None, work: Path) -> list[dict]:
         record(f"{command} warm", label, warm, dict(cache_entries=_entries(cache)[0]))
         record(f"{command} --no-cache", label + " --no-cache",
                [_run([*argv, "--no-cache"], None, work / f"{command}-nocache-{i}") for i in range(repeats)])
+    # a 16-parameter design step: one iteration of the free-form optimiser (initial point and
+    # one step, each a value and its 16 forward-mode derivatives), no outputs beyond history
+    design = ["optimize.cli", "--profile", "bernstein:16", "--steps", "1", "--no-plots", "--no-verify",
+              "--no-sensitivity", "--grid", str(grid or DESIGN_GRID)]
+    label = " ".join(["ehl-optimize", *design[1:]])
+    cache = work / "design-cache"
+    cold = [_run(design, work / f"design-cache-{i}", work / f"design-cold-{i}") for i in range(repeats)]
+    _run(design, cache, work / "design-fill")
+    warm = [_run(design, cache, work / f"design-warm-{i}") for i in range(repeats)]
+    record("design step cold", label, cold)
+    record("design step warm", label, warm, dict(cache_entries=_entries(cache)[0]))
     return rows
 
 
