@@ -40,7 +40,7 @@ from ._types import Array, Float, State
 from ._dynamics import Discretisation, Forcing, gap, outer_gap, pressure, split_state
 from ._reynolds import face_conductance, face_pressure_jumps
 
-__all__ = ["ehl_jacobian", "film_jacobian_parts", "GapGuard"]
+__all__ = ["ehl_jacobian", "film_jacobian_parts", "EHLJacobian", "GapGuard"]
 
 StateMatrix = Float[Array, "state state"]
 
@@ -114,6 +114,15 @@ def ehl_jacobian(t, y: State, args) -> StateMatrix:
     row_v = jnp.concatenate([j_vu, jnp.zeros((3,), y.dtype)])[None, :]
     row_w = jnp.concatenate([j_wu, jnp.stack([j_wd, jnp.zeros((), y.dtype), jnp.zeros((), y.dtype)])])[None, :]
     return jnp.concatenate([top, row_d, row_v, row_w], axis=0)
+
+
+class EHLJacobian(eqx.Module):
+    """``ehl_jacobian`` as a solver field: an equinox Module prints the same in every process
+    (a function's text holds its address), so a solver that holds it keeps its exported
+    program (ehl_jax._aot)."""
+
+    def __call__(self, t, y: State, args) -> StateMatrix:
+        return ehl_jacobian(t, y, args)
 
 
 class GapGuard(eqx.Module):

@@ -19,6 +19,8 @@ import jax.numpy as jnp
 import optimistix as optx
 
 from . import _aot
+from ._chord import StructuredChord
+from ._jacobian import EHLJacobian
 from ._status import Status
 from ._types import Scalar
 from ._profiles import PowerLaw
@@ -35,12 +37,15 @@ def solver_message(code) -> str:
 
 
 def relaxed_chord() -> optx.AbstractRootFinder:
-    """VeryChord on the controller's tolerances with kappa = 0.5 instead of Hairer's 1e-2."""
-    return dfx.with_stepsize_controller_tols(dfx.VeryChord)(kappa=0.5)
+    """The chord iteration of the implicit stages on the controller's tolerances with kappa =
+    0.5 instead of Hairer's 1e-2, one analytic Jacobian (``EHLJacobian``) and one LU a step and
+    none for the explicit first stage (``ehl_jax._chord.StructuredChord``; diffrax's VeryChord
+    built a second Jacobian and LU a step for it)."""
+    return dfx.with_stepsize_controller_tols(StructuredChord)(kappa=0.5, jacobian=EHLJacobian())
 
 
 def default_solver() -> dfx.AbstractImplicitSolver:
-    """Kvaerno5 (ESDIRK, order 5, L-stable) with a Newton-chord iteration on the controller's
+    """Kvaerno5 (ESDIRK, order 5, L-stable) with a chord iteration on the controller's
     tolerances; kappa is relaxed from Hairer's 1e-2 because the chord test otherwise rejects
     steps whose error estimate is fine (measured: same answers to 1e-5, half the steps)."""
     return dfx.Kvaerno5(root_finder=relaxed_chord())

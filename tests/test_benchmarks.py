@@ -26,6 +26,7 @@ SCRIPTS = {
     "family_scan": "family_scan.json",
     "auto_resolution": "auto_resolution.json",
     "jacobian": "jacobian.json",
+    "chord": "chord.json",
     "rosenbrock": "rosenbrock.json",
     "restitution": "restitution.json",
     "executor": "executor_quick.json",
@@ -53,7 +54,7 @@ def _load(name):
 # quick presets over about a minute on the 2-core machine: in the slow run (pytest -m slow)
 SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "bounce_energy",
         "gradient_solvers", "cost", "executor", "stability", "forward",
-        "cold_start"}
+        "cold_start", "chord"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SCRIPTS)])
