@@ -81,13 +81,13 @@ def benchmark_parser(description: str, quick_help: str):
 
 
 def pin_one_core() -> int | None:
-    """Pin this process to one core (the timings' convention: 1.3-1.5x faster JAX runs on a
-    busy 2-core machine); returns the core, or None where affinity is not available."""
-    if not hasattr(os, "sched_setaffinity"):
-        return None
-    core = min(os.sched_getaffinity(0))
-    os.sched_setaffinity(0, {core})
-    return core
+    """Keep this process on one core (the timings' convention: 1.3-1.5x faster JAX runs on a
+    busy 2-core machine), or on EHL_JAX_CORES cores when that is set (ehl_jax._cores); returns
+    the first core kept, or None where affinity is not available."""
+    from ehl_jax._cores import limit_cores
+
+    kept = limit_cores()
+    return None if not kept else kept[0]
 
 
 def write_json(path: Path, payload: dict) -> Path:

@@ -4,7 +4,7 @@ For the default run (n = 2, St = 1000, N = 200) it counts, by a callback in the 
 program, the LU factorisations and analytic Jacobians of a run and divides them by the steps
 tried (accepted + rejected): VeryChord builds a Jacobian (jax.jacfwd) and an LU in every call of
 its ``init``, so its LU count is its Jacobian count. It times each variant after compilation
-(best of repeats, one pinned core) and measures its error in bubble volume, h_min and t_end
+(best of repeats taken round robin over the variants, one pinned core) and measures its error in bubble volume, h_min and t_end
 against a run on the same grid at rtol = atol = 1e-9 (the time-integration error alone).
 
 Variants: VeryChord (the old default), StructuredChord with two iterations (the new default:
@@ -96,7 +96,7 @@ def count(forcing, model, name, rtol) -> dict:
 def main(argv=None) -> int:
     parser = benchmark_parser(__doc__.splitlines()[0], "N = 32, fewer repeats")
     args = parser.parse_args(argv)
-    cells, repeats = (32, 2) if args.quick else (200, 7)
+    cells, repeats = (32, 2) if args.quick else (200, 9)
     core = pin_one_core()
     info = machine_info()
     n, stokes = 2.0, 1000.0
@@ -107,26 +107,28 @@ def main(argv=None) -> int:
     cases = [("verychord", 1e-5), ("structured", 1e-5), ("structured_10", 1e-5)]
     if not args.quick:
         cases += [("structured_10", 1e-6), ("structured_10", 1e-7)]
-    rows = []
+    runs, rows = [], []
     for name, rtol in cases:
         config = ehl_jax.SolverConfig(solver=dfx.Kvaerno5(root_finder=root_finders(EHLJacobian())[name]),
                                       rtol=rtol, atol=rtol)
         result = ehl_jax.simulate_dimensionless(n, stokes, model=model, config=config)
-        run = lambda: jax.block_until_ready(ehl_jax.solve(forcing, model, config))  # noqa: E731
+        run = (lambda config=config: jax.block_until_ready(ehl_jax.solve(forcing, model, config)))
         start = time.perf_counter()
-        run()
-        first = time.perf_counter() - start
-        walls = []
-        for _ in range(repeats):
-            start = time.perf_counter()
-            trajectory = run()
-            walls.append(time.perf_counter() - start)
+        trajectory = run()
         errors = {f"{q}_error": abs(getattr(result, q) / getattr(reference, q) - 1.0)
                   for q in ("bubble_volume", "h_min", "t_end")}
-        row = dict(root_finder=name, rtol=rtol, run_s=min(walls), runs_s=walls, compile_s=first - min(walls),
-                   steps_accepted=int(trajectory.steps_accepted), steps_rejected=int(trajectory.steps_rejected),
-                   **errors, **count(forcing, model, name, rtol))
-        rows.append(row)
+        runs.append(run)
+        rows.append(dict(root_finder=name, rtol=rtol, first_call_s=time.perf_counter() - start, runs_s=[],
+                         steps_accepted=int(trajectory.steps_accepted), steps_rejected=int(trajectory.steps_rejected),
+                         **errors))
+    for _ in range(repeats):  # round robin: every variant sees the same load
+        for run, row in zip(runs, rows):
+            start = time.perf_counter()
+            run()
+            row["runs_s"].append(time.perf_counter() - start)
+    for (name, rtol), row in zip(cases, rows):
+        row["run_s"] = min(row["runs_s"])
+        row.update(count(forcing, model, name, rtol))
         print(f"{name:14s} rtol {rtol:g}: {row['run_s']:.3f} s, steps {row['steps_accepted']}+{row['steps_rejected']}, "
               f"LU/step {row['lu_per_step']:.2f}, Jacobians/step {row['jacobians_per_step']:.2f}, "
               f"bubble-volume error {row['bubble_volume_error']:.1e}", flush=True)

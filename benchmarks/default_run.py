@@ -47,7 +47,8 @@ def best_ms(fn, *args, inner: int, outer: int) -> float:
 
 def main(argv=None) -> int:
     parser = benchmark_parser(__doc__.splitlines()[0], "fewer repeats")
-    parser.add_argument("--solvers", nargs="+", default=["kvaerno5", "rodas4", "rodas5p"])
+    parser.add_argument("--solvers", nargs="+", default=["kvaerno5", "rodas4", "rodas5p"],
+                        help="named solvers, each optionally at its own rtol = atol: rodas4@1e-6 (default 1e-5)")
     args = parser.parse_args(argv)
     outer, repeats = (2, 1) if args.quick else (5, 3)
     core = pin_one_core()
@@ -69,8 +70,10 @@ def main(argv=None) -> int:
              "lu_solve_ms": best_ms(solve, factor(matrix), y, inner=200, outer=outer)}
     print(f"N + 3 = {size}: " + ", ".join(f"{k} {v:.3f}" for k, v in parts.items()), flush=True)
     rows = []
-    for name in args.solvers:
-        config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(name))
+    for spec in args.solvers:
+        name, _, tol = spec.partition("@")
+        tol = float(tol) if tol else 1e-5
+        config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(name), rtol=tol, atol=tol)
 
         def run():
             return jax.block_until_ready(ehl_jax.solve(forcing, model, config))
@@ -84,10 +87,10 @@ def main(argv=None) -> int:
             trajectory = run()
             walls.append(time.perf_counter() - start)
         steps = int(trajectory.steps_accepted) + int(trajectory.steps_rejected)
-        rows.append(dict(solver=name, run_s=min(walls), runs_s=walls, first_call_s=first, compile_s=first - min(walls),
+        rows.append(dict(solver=name, rtol=tol, run_s=min(walls), runs_s=walls, first_call_s=first, compile_s=first - min(walls),
                          steps_accepted=int(trajectory.steps_accepted), steps_rejected=int(trajectory.steps_rejected),
                          ms_per_step=1e3 * min(walls) / steps, meets_target=min(walls) <= TARGET_S))
-        print(f"{name:9s} run {min(walls):.3f} s (compile {first - min(walls):.1f} s), steps "
+        print(f"{name:9s} rtol {tol:g} run {min(walls):.3f} s (compile {first - min(walls):.1f} s), steps "
               f"{trajectory.steps_accepted}+{trajectory.steps_rejected}, {1e3 * min(walls) / steps:.2f} ms/step", flush=True)
     write_json(args.out / "default_run.json", {
         "benchmark": "default_run", "preset": "quick" if args.quick else "full", "n": 2.0, "stokes": 1000.0,

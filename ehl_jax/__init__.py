@@ -67,6 +67,9 @@ __all__ = [
     "ehl_jacobian",
     "elastic_kernel",
     "enable_compilation_cache",
+    "EHLJacobian",
+    "StructuredChord",
+    "limit_cores",
     "fd_step",
     "normalised_k",
     "observe",
@@ -148,6 +151,9 @@ _LAZY = {
     "AbstractRosenbrock": ("_rosenbrock", "AbstractRosenbrock"),
     "Rodas4": ("_rosenbrock", "Rodas4"),
     "Rodas5P": ("_rosenbrock", "Rodas5P"),
+    "EHLJacobian": ("_jacobian", "EHLJacobian"),
+    "StructuredChord": ("_chord", "StructuredChord"),
+    "limit_cores": ("_cores", "limit_cores"),
     "Scales": ("_scales", "Scales"),
     "Scene": ("_scales", "Scene"),
     "quasi_static_phi": ("_scales", "quasi_static_phi"),
@@ -210,7 +216,9 @@ if TYPE_CHECKING:
     from ._observables import Observables, observe  # noqa: E402
     from ._profiles import AbstractProfile, BernsteinProfile, PowerLaw, TabulatedProfile, TwoPower, normalised_k  # noqa: E402
     from ._resolution import DryImpact, auto_resolution, resolve  # noqa: E402
-    from ._jacobian import GapGuard, ehl_jacobian  # noqa: E402
+    from ._chord import StructuredChord  # noqa: E402
+    from ._cores import limit_cores  # noqa: E402
+    from ._jacobian import EHLJacobian, GapGuard, ehl_jacobian  # noqa: E402
     from ._bounce import BounceStop  # noqa: E402
     from ._results import BounceResult, BounceSeries, SimulationResult, TimeSeries  # noqa: E402
     from ._rosenbrock import AbstractRosenbrock, Rodas4, Rodas5P  # noqa: E402

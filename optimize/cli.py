@@ -101,6 +101,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-cache", action="store_true",
                    help="do not read or write the persistent compilation cache (as EHL_JAX_CACHE_DIR=off; "
                         "default: the folder EHL_JAX_CACHE_DIR or ~/.cache/ehl-jax/jax-<versions>)")
+    p.add_argument("--cores", default=None, metavar="N",
+                   help="CPU cores of this process: a count or 'all' (default: EHL_JAX_CORES, else 1: one core ran "
+                        "the solves faster on a shared machine)")
     return p
 
 
@@ -283,10 +286,13 @@ def _shape(params: dict) -> str:
 
 
 def _prepare(args) -> None:
-    """The persistent compilation cache on unless --no-cache or EHL_JAX_CACHE_DIR=off
-    (ehl_jax._cache.prepare_cli), before the first JAX import."""
+    """Before the first JAX import: the process on --cores cores (EHL_JAX_CORES, else one;
+    ehl_jax._cores) and the persistent compilation cache on unless --no-cache or
+    EHL_JAX_CACHE_DIR=off (ehl_jax._cache.prepare_cli)."""
     from ehl_jax._cache import prepare_cli
+    from ehl_jax._cores import limit_cores
 
+    limit_cores(getattr(args, "cores", None), name="--cores")
     prepare_cli(no_cache=args.no_cache)
 
 

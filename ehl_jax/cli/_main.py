@@ -281,9 +281,16 @@ CACHE_HELP = (
 )
 
 
+CORES_HELP = ("CPU cores of this process: a count or 'all' (default: EHL_JAX_CORES, else 1: one core ran the "
+              "solves faster on a shared machine, docs/benchmarks.md); a Dask sweep's workers take it each "
+              "only when it is given, and its scheduling process is left alone")
+
+
 def _add_cache_flag(p) -> None:
+    """The process flags of a computing command: --no-cache and --cores."""
     p.add_argument("--no-cache", action="store_true",
                    help="do not read or write the persistent compilation cache (as EHL_JAX_CACHE_DIR=off)")
+    p.add_argument("--cores", default=None, metavar="N", help=CORES_HELP)
 
 
 WARMUP_TARGETS = ("simulate", "gradient", "bounce", "optimize")
@@ -304,6 +311,7 @@ def _add_warmup(sub) -> None:
                    help="comma-separated cell counts for simulate, gradient and bounce (default 200)")
     p.add_argument("--only", default=",".join(WARMUP_TARGETS), metavar="LIST",
                    help=f"which of {','.join(WARMUP_TARGETS)} (default all)")
+    p.add_argument("--cores", default=None, metavar="N", help=CORES_HELP)
     p.set_defaults(func=_cmd_warmup, no_cache=False)
 
 
@@ -857,7 +865,7 @@ def _cmd_sweep_dask(args, exponents, stokes, grid, config) -> int:
         raise ValueError(str(exc)) from None
     store = Path(args.out) / "sweep.zarr"
     executor = DaskExecutor(args.workers, scheduler=args.scheduler, timeout=args.timeout,
-                            cache=args.cache_dir is not None)
+                            cache=args.cache_dir is not None, cores=getattr(args, "worker_cores", None))
     print(
         f"sweeping {len(exponents) * len(stokes)} scenes (n = {','.join(f'{n:g}' for n in exponents)} x St = "
         f"{','.join(f'{s:g}' for s in stokes)}, N={grid.n_cells}) on {executor.describe()}, one task per scene, "
@@ -885,11 +893,25 @@ def _cmd_sweep_dask(args, exponents, stokes, grid, config) -> int:
 
 
 def _prepare(args) -> None:
-    """Before the first JAX import of a command: turn on the persistent compilation cache
-    (unless --no-cache or EHL_JAX_CACHE_DIR=off; ehl_jax._cache.prepare_cli) and record its
-    folder (or None) in ``args.cache_dir``."""
+    """Before the first JAX import of a command: keep the process on --cores cores (or
+    EHL_JAX_CORES, else one; ehl_jax._cores), turn on the persistent compilation cache (unless
+    --no-cache or EHL_JAX_CACHE_DIR=off; ehl_jax._cache.prepare_cli) and record its folder (or
+    None) in ``args.cache_dir``. A Dask sweep's own process only schedules and is left alone (its
+    workers would inherit its cores); the workers take a count that was given, each on cores of
+    its own (``args.worker_cores``)."""
     from ehl_jax._cache import prepare_cli
+    from ehl_jax._cores import CORES_ENV, limit_cores, requested_cores
 
+    cores = getattr(args, "cores", None)
+    count = requested_cores(cores, "--cores")
+    batch = getattr(args, "batch", False) or getattr(args, "batch_size", None) is not None
+    if getattr(args, "command", None) == "sweep" and not batch:
+        # pinned workers measured faster in one run and slower in another (docs/distributed.md):
+        # only when asked for
+        asked = cores is not None or (os.environ.get(CORES_ENV) or "").strip() != ""
+        args.worker_cores = count if asked else None
+    else:
+        limit_cores(cores, name="--cores")
     args.cache_dir = prepare_cli(no_cache=getattr(args, "no_cache", False))
 
 

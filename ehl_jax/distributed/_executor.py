@@ -52,9 +52,10 @@ class WorkerSetup(distributed.WorkerPlugin):
 
     name = "ehl-jax-setup"
 
-    def __init__(self, cache=True, pin: bool = False):
+    def __init__(self, cache=True, pin: bool = False, cores: int | None = None):
         self.cache = cache
         self.pin = pin
+        self.cores = cores
 
     def setup(self, worker) -> None:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -65,10 +66,11 @@ class WorkerSetup(distributed.WorkerPlugin):
             enable_compilation_cache()
         elif self.cache:
             enable_compilation_cache(self.cache)
-        if self.pin and hasattr(os, "sched_setaffinity"):
-            cores = sorted(os.sched_getaffinity(0))
+        if self.pin or self.cores is not None:
+            from .._cores import limit_cores
+
             index = worker.name if isinstance(worker.name, int) else hash(worker.name)
-            os.sched_setaffinity(0, {cores[index % len(cores)]})
+            limit_cores(self.cores or 1, index=index)
 
 
 class DaskExecutor:
@@ -79,15 +81,17 @@ class DaskExecutor:
     ``tcp://10.0.0.5:8786``, or a dask-jobqueue cluster's ``scheduler_address``); give one of
     the two. timeout: seconds to wait for the scheduler. cache: the persistent compilation cache
     in every worker: True (the command lines' folder: EHL_JAX_CACHE_DIR or the user's cache),
-    False, or a folder. pin: pin each local worker to its own core.
+    False, or a folder. pin: pin each local worker to its own core. cores: instead, keep each
+    local worker on this many cores of its own (ehl_jax._cores; ``ehl-jax sweep --cores``).
 
     Starts on ``start()`` or ``with DaskExecutor(...) as executor:``; ``close()`` stops the
     embedded cluster (a joined cluster is left running). ``client``: the distributed Client.
     """
 
     def __init__(self, workers: int | None = None, *, scheduler: str | None = None,
-                 timeout: float = DEFAULT_TIMEOUT_S, cache=True, pin: bool = False):
+                 timeout: float = DEFAULT_TIMEOUT_S, cache=True, pin: bool = False, cores: int | None = None):
         self.workers = check_workers(workers)
+        self.cores = check_workers(cores, "cores")
         if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
             raise ValueError(f"scheduler={scheduler!r}: must be an address such as tcp://host:8786")
         if scheduler is not None and workers is not None:
@@ -122,7 +126,9 @@ class DaskExecutor:
             )
             self.client = distributed.Client(self._cluster, set_as_default=False)
         register_pickling()
-        self.client.register_plugin(WorkerSetup(cache=self.cache, pin=self.pin and self._cluster is not None))
+        local = self._cluster is not None
+        self.client.register_plugin(WorkerSetup(cache=self.cache, pin=self.pin and local,
+                                                cores=self.cores if local else None))
         return self
 
     def _connect(self):
