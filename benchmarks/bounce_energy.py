@@ -53,7 +53,7 @@ QUICK = dict(cells=48, tols=(1e-5,), local_tol=1e-5, local_steps=(10, 13))
 
 
 def solvers(jacfwd: bool = True) -> dict:
-    out = {"kvaerno5": ehl_jax.default_solver(),
+    out = {"kvaerno5": ehl_jax.kvaerno5_solver(),
            "rodas4": Rodas4(jacobian=ehl_jacobian, step_guard=GapGuard()),
            "rodas5p": Rodas5P(jacobian=ehl_jacobian, step_guard=GapGuard())}
     if jacfwd:

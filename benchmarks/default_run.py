@@ -1,7 +1,8 @@
 """The default run (n = 2, St = 1000, N = 200, rtol = atol = 1e-5) after compilation, per solver,
 and the cost of its parts: the vector field, the Jacobian (jax.jacfwd, as diffrax's implicit
 solvers build it, and the analytic ``ehl_jacobian`` of the Rosenbrock solvers), the LU of
-I - gamma h J and one triangular solve. Best of repeats on one pinned core.
+I - gamma h J and one triangular solve. Best of repeats (round robin over the solvers) on one
+pinned core.
 
     python benchmarks/default_run.py --quick    # fewer repeats
     python benchmarks/default_run.py
@@ -50,7 +51,7 @@ def main(argv=None) -> int:
     parser.add_argument("--solvers", nargs="+", default=["kvaerno5", "rodas4", "rodas5p"],
                         help="named solvers, each optionally at its own rtol = atol: rodas4@1e-6 (default 1e-5)")
     args = parser.parse_args(argv)
-    outer, repeats = (2, 1) if args.quick else (5, 3)
+    outer, repeats = (2, 1) if args.quick else (5, 7)
     core = pin_one_core()
     info = machine_info()
     model = ehl_jax.discretise(ehl_jax.GridConfig(), 2.0, 1000.0)
@@ -69,29 +70,29 @@ def main(argv=None) -> int:
              "lu_factor_ms": best_ms(factor, matrix, inner=50, outer=outer),
              "lu_solve_ms": best_ms(solve, factor(matrix), y, inner=200, outer=outer)}
     print(f"N + 3 = {size}: " + ", ".join(f"{k} {v:.3f}" for k, v in parts.items()), flush=True)
-    rows = []
+    rows, runs = [], []
     for spec in args.solvers:
         name, _, tol = spec.partition("@")
         tol = float(tol) if tol else 1e-5
         config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(name), rtol=tol, atol=tol)
-
-        def run():
-            return jax.block_until_ready(ehl_jax.solve(forcing, model, config))
-
+        run = (lambda config=config: jax.block_until_ready(ehl_jax.solve(forcing, model, config)))
         start = time.perf_counter()
-        run()
-        first = time.perf_counter() - start
-        walls = []
-        for _ in range(repeats):
+        trajectory = run()
+        runs.append(run)
+        rows.append(dict(solver=name, rtol=tol, first_call_s=time.perf_counter() - start, runs_s=[],
+                         steps_accepted=int(trajectory.steps_accepted), steps_rejected=int(trajectory.steps_rejected)))
+    for _ in range(repeats):  # round robin: every solver sees the same load
+        for run, row in zip(runs, rows):
             start = time.perf_counter()
-            trajectory = run()
-            walls.append(time.perf_counter() - start)
-        steps = int(trajectory.steps_accepted) + int(trajectory.steps_rejected)
-        rows.append(dict(solver=name, rtol=tol, run_s=min(walls), runs_s=walls, first_call_s=first, compile_s=first - min(walls),
-                         steps_accepted=int(trajectory.steps_accepted), steps_rejected=int(trajectory.steps_rejected),
-                         ms_per_step=1e3 * min(walls) / steps, meets_target=min(walls) <= TARGET_S))
-        print(f"{name:9s} rtol {tol:g} run {min(walls):.3f} s (compile {first - min(walls):.1f} s), steps "
-              f"{trajectory.steps_accepted}+{trajectory.steps_rejected}, {1e3 * min(walls) / steps:.2f} ms/step", flush=True)
+            run()
+            row["runs_s"].append(time.perf_counter() - start)
+    for row in rows:
+        best = min(row["runs_s"])
+        steps = row["steps_accepted"] + row["steps_rejected"]
+        row.update(run_s=best, compile_s=row["first_call_s"] - best, ms_per_step=1e3 * best / steps,
+                   meets_target=best <= TARGET_S)
+        print(f"{row['solver']:9s} rtol {row['rtol']:g} run {best:.3f} s (compile {row['compile_s']:.1f} s), steps "
+              f"{row['steps_accepted']}+{row['steps_rejected']}, {row['ms_per_step']:.2f} ms/step", flush=True)
     write_json(args.out / "default_run.json", {
         "benchmark": "default_run", "preset": "quick" if args.quick else "full", "n": 2.0, "stokes": 1000.0,
         "cells": model.grid.size, "target_s": TARGET_S, "parts": parts, "rows": rows, "machine": info,

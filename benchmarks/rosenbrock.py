@@ -48,7 +48,7 @@ REFERENCE_TOL = 1e-9
 
 def solvers() -> dict:
     return {
-        "kvaerno5": ehl_jax.default_solver(),
+        "kvaerno5": ehl_jax.kvaerno5_solver(),
         "rodas4": Rodas4(jacobian=ehl_jacobian, step_guard=GapGuard()),
         "rodas5p": Rodas5P(jacobian=ehl_jacobian, step_guard=GapGuard()),
         "rodas4_unguarded": Rodas4(jacobian=ehl_jacobian),

@@ -62,6 +62,7 @@ __all__ = [
     "check_gradient",
     "clustered_grid",
     "default_solver",
+    "kvaerno5_solver",
     "discretise",
     "dry_contact",
     "ehl_jacobian",
@@ -167,6 +168,7 @@ _LAZY = {
     "SolverConfig": ("_solve", "SolverConfig"),
     "Trajectory": ("_solve", "Trajectory"),
     "default_solver": ("_solve", "default_solver"),
+    "kvaerno5_solver": ("_solve", "kvaerno5_solver"),
     "power_law_forcing": ("_solve", "power_law_forcing"),
     "solve": ("_solve", "solve"),
     "solve_compiled": ("_solve", "solve_compiled"),
@@ -233,6 +235,6 @@ if TYPE_CHECKING:
         solver_from_name,
     )
     from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area  # noqa: E402
-    from ._solve import SolverConfig, Trajectory, default_solver, power_law_forcing, solve, solve_compiled, traced_config  # noqa: E402
+    from ._solve import SolverConfig, Trajectory, default_solver, kvaerno5_solver, power_law_forcing, solve, solve_compiled, traced_config  # noqa: E402
     from ._status import Status  # noqa: E402
     from ._sweep import SweepResult, sweep  # noqa: E402

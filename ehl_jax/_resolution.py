@@ -11,7 +11,8 @@ grid study, n = 2, 3, 6): 1 % needs about 50-60 cells at St = 100, 60-130 at St 
 covers those points with a margin and is validated on the map by benchmarks/auto_resolution.py.
 
 Tolerance. The tolerance error of the bubble volume is about 3 rtol (rtol 1e-4: 3e-4 relative),
-so rtol = atol = accuracy / 30, clipped to [1e-7, 1e-4].
+so rtol = atol = accuracy / 30, clipped to [1e-7, 1e-6]: the default solver (Rodas4) is safe at
+1e-6 and below only (docs/benchmarks.md), so every accuracy above 3e-5 runs at 1e-6.
 
 Dry shortcut. For large St the film changes the time to rebound by little: measured (map of
 benchmarks/stability.py, Kvaerno5, 200 cells) the relative change of t_end against dry contact
@@ -58,7 +59,7 @@ def auto_resolution(n, stokes, accuracy: float = 0.01) -> tuple[GridConfig, Solv
     accuracy = _check_accuracy(accuracy)
     cells = 130.0 * (stokes / 1000.0) ** (1.0 / 3.0) * (accuracy / 0.01) ** (-0.4)
     cells = int(8 * math.ceil(min(800.0, max(32.0, cells)) / 8))
-    tol = min(1e-4, max(1e-7, accuracy / 30.0))
+    tol = min(1e-6, max(1e-7, accuracy / 30.0))
     return GridConfig(n_cells=cells), SolverConfig(rtol=tol, atol=tol, max_steps=16384 if cells > 400 else 4096)
 
 

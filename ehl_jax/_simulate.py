@@ -16,12 +16,12 @@ from ._checks import (PHI_LIMIT, QuasiStaticWarning, check_config, check_finite,
                       check_positive)
 from ._discretise import GridConfig, discretise
 from ._dynamics import Discretisation, profile_forcing
-from ._jacobian import GapGuard, ehl_jacobian
+from ._jacobian import EHLJacobian, GapGuard
 from ._profiles import as_profile
-from ._rosenbrock import Rodas4, Rodas5P
+from ._rosenbrock import Rodas5P
 from ._results import SimulationResult, build_bounce, build_result
 from ._scales import Scene, quasi_static_phi, scales
-from ._solve import SolverConfig, default_solver, relaxed_chord, solve
+from ._solve import SolverConfig, default_solver, kvaerno5_solver, relaxed_chord, solve
 
 __all__ = [
     "simulate",
@@ -59,19 +59,19 @@ class FilmValidityWarning(UserWarning):
 SCENE_UNITS = {"approach_speed": "m/s", "mass": "kg", "e_star": "Pa", "viscosity": "Pa s"}
 
 SOLVER_NAMES = {
-    "kvaerno5": default_solver,
+    "kvaerno5": kvaerno5_solver,
     "kvaerno3": lambda: dfx.Kvaerno3(root_finder=relaxed_chord()),
     # the relaxed chord test makes first-order steps diverge: keep diffrax's default here
     "implicit_euler": dfx.ImplicitEuler,
     # linearly implicit, one LU a step, with the analytic Jacobian and the gap guard (every cell of the status
-    # map as Kvaerno5's at rtol <= 1e-6; at 1e-5 not all: docs/benchmarks.md)
-    "rodas4": lambda: Rodas4(jacobian=ehl_jacobian, step_guard=GapGuard()),
-    "rodas5p": lambda: Rodas5P(jacobian=ehl_jacobian, step_guard=GapGuard()),
+    # map as Kvaerno5's at rtol <= 1e-6; at 1e-5 not all: docs/benchmarks.md); Rodas4 is the default
+    "rodas4": default_solver,
+    "rodas5p": lambda: Rodas5P(jacobian=EHLJacobian(), step_guard=GapGuard()),
 }
 
 
 def solver_from_name(name: str) -> dfx.AbstractSolver:
-    """'kvaerno5' (default), 'kvaerno3', 'implicit_euler', 'rodas4' or 'rodas5p'."""
+    """'rodas4' (default), 'rodas5p', 'kvaerno5', 'kvaerno3' or 'implicit_euler'."""
     try:
         return SOLVER_NAMES[name]()
     except KeyError:

@@ -20,13 +20,14 @@ import optimistix as optx
 
 from . import _aot
 from ._chord import StructuredChord
-from ._jacobian import EHLJacobian
+from ._jacobian import EHLJacobian, GapGuard
+from ._rosenbrock import Rodas4
 from ._status import Status
 from ._types import Scalar
 from ._profiles import PowerLaw
 from ._dynamics import Discretisation, Forcing, gap, profile_forcing, join_state, split_state, vector_field
 
-__all__ = ["solver_message", "SolverConfig", "Trajectory", "default_solver", "power_law_forcing", "solve",
+__all__ = ["solver_message", "SolverConfig", "Trajectory", "default_solver", "kvaerno5_solver", "power_law_forcing", "solve",
            "solve_compiled", "traced_config", "approach", "integrate", "controller", "start_state",
            "checked_status"]
 
@@ -44,18 +45,29 @@ def relaxed_chord() -> optx.AbstractRootFinder:
     return dfx.with_stepsize_controller_tols(StructuredChord)(kappa=0.5, jacobian=EHLJacobian())
 
 
-def default_solver() -> dfx.AbstractImplicitSolver:
+def kvaerno5_solver() -> dfx.AbstractImplicitSolver:
     """Kvaerno5 (ESDIRK, order 5, L-stable) with a chord iteration on the controller's
     tolerances; kappa is relaxed from Hairer's 1e-2 because the chord test otherwise rejects
-    steps whose error estimate is fine (measured: same answers to 1e-5, half the steps)."""
+    steps whose error estimate is fine (measured: same answers to 1e-5, half the steps). The
+    default before Rodas4; its status map is safe at rtol 1e-4 to 1e-6 (docs/benchmarks.md)."""
     return dfx.Kvaerno5(root_finder=relaxed_chord())
+
+
+def default_solver() -> dfx.AbstractSolver:
+    """Rodas4 (linearly implicit, order 4, L-stable; ``ehl_jax._rosenbrock``) with the analytic
+    Jacobian and the gap guard. Safe at rtol = atol <= 1e-6, the default tolerance: every cell of
+    the (n, St) status map as Kvaerno5's at 1e-5 and the bounce's energy balance within 1e-4
+    (at 1e-5 neither holds: docs/benchmarks.md), and faster there than Kvaerno5 at 1e-5."""
+    return Rodas4(jacobian=EHLJacobian(), step_guard=GapGuard())
 
 
 class SolverConfig(eqx.Module):
     """Numerical choices of a run (none of them physical).
 
-    solver: a diffrax implicit solver object (Kvaerno5 default; Kvaerno3, ImplicitEuler...).
-    rtol, atol: PID controller tolerances on (u, D, V, W). dt0: first step. dtmin: below it the
+    solver: a diffrax solver object (default: Rodas4 with the analytic Jacobian,
+    ``default_solver()``; ``kvaerno5_solver()``, Kvaerno3, ImplicitEuler...).
+    rtol, atol: PID controller tolerances on (u, D, V, W) (1e-6: the default solver's safe range;
+    Kvaerno5 is safe from 1e-4). dt0: first step. dtmin: below it the
     step size has collapsed and the run fails. max_steps: static bound of the solve loop.
     initial_position: D(0) (the gap on the axis at the start). t_max: the time limit.
     contact_floor: the minimum gap that counts as contact. save_times: times (absolute, from
@@ -64,8 +76,8 @@ class SolverConfig(eqx.Module):
     """
 
     solver: dfx.AbstractSolver = eqx.field(default_factory=default_solver)
-    rtol: float = 1e-5
-    atol: float = 1e-5
+    rtol: float = 1e-6
+    atol: float = 1e-6
     dt0: float = 1e-4
     dtmin: float = 1e-12
     max_steps: int = eqx.field(static=True, default=4096)

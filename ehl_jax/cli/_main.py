@@ -152,10 +152,11 @@ def _add_numerics(p):
     num.add_argument("--grid", type=int, default=200, metavar="N", help="number of cells (default 200)")
     num.add_argument("--uniform", action="store_true", help="uniform grid (default: clustered at the rim)")
     num.add_argument(
-        "--solver", default="kvaerno5", choices=tuple(SOLVER_NAMES), help="diffrax solver (default kvaerno5)"
+        "--solver", default="rodas4", choices=tuple(SOLVER_NAMES),
+        help="solver (default rodas4, safe at rtol <= 1e-6; kvaerno5 is safe from 1e-4)"
     )
-    num.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-5)")
-    num.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-5)")
+    num.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-6)")
+    num.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-6)")
     return num
 
 
