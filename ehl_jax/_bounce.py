@@ -28,12 +28,12 @@ import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import optimistix as optx
 
 from . import _aot
 from ._dynamics import Discretisation, Forcing, gap, pressure, split_state, vector_field
 from ._observables import total_energy
 from ._solve import SolverConfig, Trajectory, approach, checked_status, integrate, traced_config
+from ._bracketed import BracketedNewton
 from ._status import Status
 from ._types import Scalar
 
@@ -135,7 +135,7 @@ def _closing(t, y, args, **kwargs):
 def _bounce_event() -> dfx.Event:
     return dfx.Event(
         cond_fn=(_separated, _captured, _closing),
-        root_finder=optx.Newton(rtol=1e-12, atol=1e-12),
+        root_finder=BracketedNewton(rtol=1e-12, atol=1e-12),
         direction=(True, False, False),
     )
 

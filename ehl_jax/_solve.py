@@ -22,6 +22,7 @@ from . import _aot
 from ._chord import StructuredChord
 from ._jacobian import EHLJacobian, GapGuard
 from ._rosenbrock import Rodas4
+from ._bracketed import BracketedNewton
 from ._status import Status
 from ._types import Scalar
 from ._profiles import PowerLaw
@@ -196,7 +197,7 @@ def approach_event() -> dfx.Event:
     """Rebound (V up through 0) and contact (min h down through the floor)."""
     return dfx.Event(
         cond_fn=(_rebound, _contact),
-        root_finder=optx.Newton(rtol=1e-12, atol=1e-12),
+        root_finder=BracketedNewton(rtol=1e-12, atol=1e-12),
         direction=(True, False),
     )
 

@@ -1,5 +1,6 @@
-"""The chord root finder of the implicit stages (ehl_jax._chord): the same answers as diffrax's
-VeryChord, with one Jacobian and one LU per step tried instead of two (counted while it runs)."""
+"""The root finders: the chord iteration of the implicit stages (ehl_jax._chord), the same answers
+as diffrax's VeryChord with one Jacobian and one LU per step tried instead of two (counted while
+it runs); the bracketed Newton of the events (ehl_jax._bracketed)."""
 
 import diffrax as dfx
 import equinox as eqx
@@ -7,11 +8,13 @@ import jax
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 import numpy as np
+import optimistix as optx
 import pytest
 import scipy.linalg
 
 import ehl_jax
 from ehl_jax import _solve
+from ehl_jax._bracketed import BracketedNewton
 from ehl_jax._chord import StructuredChord
 from ehl_jax._jacobian import ehl_jacobian
 
@@ -91,3 +94,24 @@ def test_max_iterations_below_two_is_refused():
     """The rate test needs two iterations: max_iterations = 1 is refused, naming it."""
     with pytest.raises(ValueError, match="max_iterations=1"):
         StructuredChord(rtol=1e-6, atol=1e-6, max_iterations=1)
+
+
+def test_bracketed_newton_converges_where_clipped_newton_cycles():
+    """f(t) = sign(t - r) sqrt|t - r| on [0, 1] from t = 1: Newton's iterate reflects about the
+    root (t - r -> -(t - r)) and, clipped to the interval, cycles 1 -> 0 -> 0.6 -> 0 ... forever
+    (optimistix's Newton ends at its step limit); the bracketed finder bisects and reaches r to
+    its tolerance. A PyTree output (diffrax's one value per event condition, zero for the others)
+    is summed."""
+    root = 0.3
+
+    def f(t, args):
+        return (jnp.sign(t - root) * jnp.sqrt(jnp.abs(t - root)), jnp.zeros(()))
+
+    options = dict(lower=jnp.asarray(0.0), upper=jnp.asarray(1.0))
+    plain = optx.root_find(f, optx.Newton(rtol=1e-12, atol=1e-12), jnp.asarray(1.0), options=options, throw=False,
+                           max_steps=64)
+    assert plain.result != optx.RESULTS.successful
+    found = optx.root_find(f, BracketedNewton(rtol=1e-12, atol=1e-12), jnp.asarray(1.0), options=options,
+                           throw=False, max_steps=64)
+    assert found.result == optx.RESULTS.successful
+    assert abs(float(found.value) - root) < 1e-11
