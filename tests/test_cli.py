@@ -47,7 +47,7 @@ def test_simulate_writes_result_files(dimensionless_run):
     assert data["grid_n"] == 48
     grid, solver = data["config"]["grid"], data["config"]["solver"]
     assert grid["n_cells"] == 48 and grid["clustered"] is True and grid["r_out"] == 6.0
-    assert solver["solver"] == "Kvaerno5" and solver["rtol"] == 1e-5 and solver["atol"] == 1e-5
+    assert solver["solver"] == "Rodas4" and solver["rtol"] == 1e-6 and solver["atol"] == 1e-6  # the default
     assert "scene" not in data["config"]
     assert set(data["versions"]) == {"ehl_jax", "jax", "jaxlib", "diffrax", "equinox", "numpy", "python"}
     assert data["versions"]["ehl_jax"] == ehl_jax.__version__

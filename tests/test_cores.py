@@ -13,7 +13,8 @@ import pytest
 from ehl_jax._cores import parse_cores
 
 ROOT = Path(__file__).resolve().parents[1]
-ALLOWED = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 0
+CPUS = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+ALLOWED = len(CPUS)
 needs_two = pytest.mark.skipif(ALLOWED < 2, reason="needs CPU affinity and two cores to tell 1 from all")
 
 # for each case: the environment variable, the full affinity back, the commands' start (argument
@@ -21,7 +22,7 @@ needs_two = pytest.mark.skipif(ALLOWED < 2, reason="needs CPU affinity and two c
 _CHILD = r"""
 import json, os, sys
 from ehl_jax.cli._main import _prepare, build_parser
-full = os.sched_getaffinity(0)
+full = set(json.loads(sys.argv[2]))  # the test process's cores at import (a benchmark test may pin it later)
 out = []
 for env, argv in json.loads(sys.argv[1]):
     os.environ.pop("EHL_JAX_CORES", None)
@@ -38,8 +39,8 @@ print(json.dumps(out))
 def _start(cases):
     """[(cores kept, worker_cores)] of the commands' start for each (EHL_JAX_CORES, argv)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), EHL_JAX_CACHE_DIR="off")
-    out = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(cases)], env=env, capture_output=True, text=True,
-                         timeout=120)
+    out = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(cases), json.dumps(CPUS)], env=env,
+                         capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     return [tuple(row) for row in json.loads(out.stdout.strip().splitlines()[-1])]
 

@@ -1,9 +1,10 @@
 """Batched sweeps (ehl_jax._sweep) and the `ehl-jax sweep` command.
 
 Every batched solve here shares one compiled program: N = 32 cells, batches of 4 scenes and
-max_steps = 120. That limit lies between the scenes' step counts at N = 32 (accepted plus
-rejected: n = 1, 1.5, 2, 3 at St = 100 take 67, 89, 92, 98; n = 2, 3 at St = 1000 take 141,
-150), so one configuration gives finished and failed scenes side by side in one batch. The sweep
+max_steps = 97. That limit lies between the scenes' step counts at N = 32 with the default solver
+(Rodas4 at rtol 1e-6; accepted plus rejected: n = 1, 1.5, 2, 3 at St = 100 take 85, 90, 90, 89;
+n = 2, 3 at St = 1000 take 108, 104; n = 1 reaches contact in 78), so one configuration gives
+finished and failed scenes side by side in one batch. The sweep
 forms its batches in (St, n) order: (1, 100), (2, 100), (3, 100), (1, 1000) (rebounds beside a
 contact), then (2, 1000), (3, 1000) and two padding copies (max_steps); the CLI test puts
 rebounds and max_steps failures in one batch.
@@ -29,7 +30,7 @@ from ehl_jax._dynamics import gap, split_state
 from ehl_jax._sweep import TABLE_FIELDS, solve_batch, solve_independent, stack, sweep
 
 GRID = ehl_jax.GridConfig(n_cells=32)
-CONFIG = ehl_jax.SolverConfig(max_steps=120)
+CONFIG = ehl_jax.SolverConfig(max_steps=97)
 BATCH = 4
 EXPONENTS = (1.0, 2.0, 3.0)
 STOKES = (100.0, 1000.0)
@@ -41,7 +42,7 @@ EXPECTED = {
     (3.0, 100.0): "rebound",
     (3.0, 1000.0): "max_steps",
 }
-CLI_NUMERICS = ["--cells", "32", "--max-steps", "120", "--batch-size", str(BATCH)]
+CLI_NUMERICS = ["--cells", "32", "--max-steps", "97", "--batch-size", str(BATCH)]
 
 
 def run_cli(argv):
@@ -84,10 +85,14 @@ def test_batched_equals_unbatched(swept):
         alone = ehl_jax.solve(forcing, model, CONFIG)
         assert result.status == ehl_jax.Status(int(alone.status)).name
         assert (result.steps_accepted, result.steps_rejected) == (int(alone.steps_accepted), int(alone.steps_rejected))
-        assert result.t_end == pytest.approx(float(alone.t_end), rel=1e-8)
+        # a scene cut by max_steps ends wherever its 97th step ends: the batched program's rounding,
+        # carried through 97 step-size choices, moved that by 2.6e-7 (Rodas4, n = 3, St = 1000);
+        # an event time is located to 1e-12
+        rel = 1e-6 if result.status == "max_steps" else 1e-8
+        assert result.t_end == pytest.approx(float(alone.t_end), rel=rel)
         state = split_state(alone.end_state)
-        assert _rel(result.u, state.displacement) < 1e-8
-        assert _rel(result.h, gap(state, forcing)) < 1e-8
+        assert _rel(result.u, state.displacement) < rel
+        assert _rel(result.h, gap(state, forcing)) < rel
 
 
 def test_statuses_are_per_scene(swept):
@@ -103,8 +108,8 @@ def test_statuses_are_per_scene(swept):
 
 
 def test_a_scene_that_fails_at_once_leaves_the_others_alone(swept):
-    """A non-finite profile fails before the first accepted step; without the second solve of
-    solve_independent it would switch diffrax's FSAL reuse off for the whole batch."""
+    """A non-finite profile fails before the first accepted step; with Kvaerno5, without the
+    second solve of solve_independent it would switch diffrax's FSAL reuse off for the whole batch."""
     scenes = list(EXPECTED)[:BATCH]
     forcings, models = zip(*(_scene(n, stokes) for n, stokes in scenes))
     poisoned = eqx.tree_at(lambda f: f.profile, forcings[0], forcings[0].profile.at[3].set(jnp.nan))
@@ -115,8 +120,11 @@ def test_a_scene_that_fails_at_once_leaves_the_others_alone(swept):
         assert ehl_jax.Status(int(out.status[i])).name == result.status
         assert float(out.t_end[i]) == pytest.approx(result.t_end, rel=1e-8)  # other batch mates: rounding
         assert int(out.steps_accepted[i]) == result.steps_accepted
-    raw = solve_batch(*inputs, CONFIG)  # the coupling that solve_independent removes
-    assert any(float(raw.t_end[i]) != float(out.t_end[i]) for i in range(1, BATCH))
+    # the coupling that solve_independent removes is Kvaerno5's (diffrax's FSAL flag, one for the
+    # batch); the default Rodas4 carries f(y1) per scene, so the plain batch is not coupled
+    raw = solve_batch(*inputs, CONFIG)
+    for i in range(1, BATCH):
+        assert float(raw.t_end[i]) == pytest.approx(float(out.t_end[i]), rel=1e-8)
 
 
 @pytest.mark.parametrize(
@@ -157,7 +165,7 @@ def test_cli_writes_files_and_names_failures(tmp_path, swept):
         for key, field in (("t_end", "t_end"), ("bubble_volume", "bubble_volume"), ("h_min", "h_min")):
             assert row[key] == pytest.approx(getattr(by_scene[(row["n"], row["St"])], field), rel=1e-8)
     assert [(f["n"], f["St"]) for f in data["failed"]] == [(2.0, 1000.0), (3.0, 1000.0)]
-    assert data["config"]["grid"]["n_cells"] == 32 and data["config"]["solver"]["max_steps"] == 120
+    assert data["config"]["grid"]["n_cells"] == 32 and data["config"]["solver"]["max_steps"] == 97
     assert data["versions"]["ehl_jax"] == ehl_jax.__version__ and data["wall_s"] > 0
     assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
