@@ -68,11 +68,15 @@ __all__ = [
     "check_gradient",
     "clustered_grid",
     "default_solver",
+    "kvaerno5_solver",
     "discretise",
     "dry_contact",
     "ehl_jacobian",
     "elastic_kernel",
     "enable_compilation_cache",
+    "EHLJacobian",
+    "StructuredChord",
+    "limit_cores",
     "fd_step",
     "normalised_k",
     "observe",
@@ -168,6 +172,9 @@ _LAZY = {
     "AbstractRosenbrock": ("_rosenbrock", "AbstractRosenbrock"),
     "Rodas4": ("_rosenbrock", "Rodas4"),
     "Rodas5P": ("_rosenbrock", "Rodas5P"),
+    "EHLJacobian": ("_jacobian", "EHLJacobian"),
+    "StructuredChord": ("_chord", "StructuredChord"),
+    "limit_cores": ("_cores", "limit_cores"),
     "Scales": ("_scales", "Scales"),
     "Scene": ("_scales", "Scene"),
     "quasi_static_phi": ("_scales", "quasi_static_phi"),
@@ -181,6 +188,7 @@ _LAZY = {
     "SolverConfig": ("_solve", "SolverConfig"),
     "Trajectory": ("_solve", "Trajectory"),
     "default_solver": ("_solve", "default_solver"),
+    "kvaerno5_solver": ("_solve", "kvaerno5_solver"),
     "power_law_forcing": ("_solve", "power_law_forcing"),
     "solve": ("_solve", "solve"),
     "solve_compiled": ("_solve", "solve_compiled"),
@@ -235,7 +243,9 @@ if TYPE_CHECKING:
     from ._observables import Observables, observe  # noqa: E402
     from ._profiles import AbstractProfile, BernsteinProfile, PowerLaw, TabulatedProfile, TwoPower, normalised_k  # noqa: E402
     from ._resolution import DryImpact, auto_resolution, resolve  # noqa: E402
-    from ._jacobian import GapGuard, ehl_jacobian  # noqa: E402
+    from ._chord import StructuredChord  # noqa: E402
+    from ._cores import limit_cores  # noqa: E402
+    from ._jacobian import EHLJacobian, GapGuard, ehl_jacobian  # noqa: E402
     from ._bounce import BounceStop  # noqa: E402
     from ._results import BounceResult, BounceSeries, SimulationResult, TimeSeries  # noqa: E402
     from ._rosenbrock import AbstractRosenbrock, Rodas4, Rodas5P  # noqa: E402
@@ -250,6 +260,6 @@ if TYPE_CHECKING:
         solver_from_name,
     )
     from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area  # noqa: E402
-    from ._solve import SolverConfig, Trajectory, default_solver, power_law_forcing, solve, solve_compiled, traced_config  # noqa: E402
+    from ._solve import SolverConfig, Trajectory, default_solver, kvaerno5_solver, power_law_forcing, solve, solve_compiled, traced_config  # noqa: E402
     from ._status import Status  # noqa: E402
     from ._sweep import SweepResult, sweep  # noqa: E402

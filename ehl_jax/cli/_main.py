@@ -157,10 +157,11 @@ def _add_numerics(p):
     num.add_argument("--grid", type=int, default=None, metavar="N", help=f"number of cells (default {DEFAULT_GRID})")
     num.add_argument("--uniform", action="store_true", help="uniform grid (default: clustered at the rim)")
     num.add_argument(
-        "--solver", default="kvaerno5", choices=tuple(SOLVER_NAMES), help="diffrax solver (default kvaerno5)"
+        "--solver", default="rodas4", choices=tuple(SOLVER_NAMES),
+        help="solver (default rodas4, safe at rtol <= 1e-6; kvaerno5 is safe from 1e-4)"
     )
-    num.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-5)")
-    num.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-5)")
+    num.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-6)")
+    num.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-6)")
     return num
 
 
@@ -309,9 +310,16 @@ CACHE_HELP = (
 )
 
 
+CORES_HELP = ("CPU cores of this process: a count or 'all' (default: EHL_JAX_CORES, else 1: one core ran the "
+              "solves faster on a shared machine, docs/benchmarks.md); a Dask sweep's workers take it each "
+              "only when it is given, and its scheduling process is left alone")
+
+
 def _add_cache_flag(p) -> None:
+    """The process flags of a computing command: --no-cache and --cores."""
     p.add_argument("--no-cache", action="store_true",
                    help="do not read or write the persistent compilation cache (as EHL_JAX_CACHE_DIR=off)")
+    p.add_argument("--cores", default=None, metavar="N", help=CORES_HELP)
 
 
 WARMUP_TARGETS = ("simulate", "gradient", "bounce", "optimize")
@@ -332,6 +340,7 @@ def _add_warmup(sub) -> None:
                    help="comma-separated cell counts for simulate, gradient and bounce (default 200)")
     p.add_argument("--only", default=",".join(WARMUP_TARGETS), metavar="LIST",
                    help=f"which of {','.join(WARMUP_TARGETS)} (default all)")
+    p.add_argument("--cores", default=None, metavar="N", help=CORES_HELP)
     p.set_defaults(func=_cmd_warmup, no_cache=False)
 
 
@@ -1052,7 +1061,7 @@ def _cmd_sweep_dask(args, exponents, stokes, grid, config) -> int:
     if physical:  # a bad material fails before any worker starts
         _check_physical_sweep(exponents, stokes, args.material)
     executor = DaskExecutor(args.workers, scheduler=args.scheduler, timeout=args.timeout,
-                            cache=args.cache_dir is not None)
+                            cache=args.cache_dir is not None, cores=getattr(args, "worker_cores", None))
     axis = "V0 [m/s]" if physical else "St"
     print(
         f"sweeping {len(exponents) * len(stokes)} scenes (n = {','.join(f'{n:g}' for n in exponents)} x {axis} = "
@@ -1096,11 +1105,25 @@ def _check_physical_sweep(exponents, speeds, material) -> None:
 
 
 def _prepare(args) -> None:
-    """Before the first JAX import of a command: turn on the persistent compilation cache
-    (unless --no-cache or EHL_JAX_CACHE_DIR=off; ehl_jax._cache.prepare_cli) and record its
-    folder (or None) in ``args.cache_dir``."""
+    """Before the first JAX import of a command: keep the process on --cores cores (or
+    EHL_JAX_CORES, else one; ehl_jax._cores), turn on the persistent compilation cache (unless
+    --no-cache or EHL_JAX_CACHE_DIR=off; ehl_jax._cache.prepare_cli) and record its folder (or
+    None) in ``args.cache_dir``. A Dask sweep's own process only schedules and is left alone (its
+    workers would inherit its cores); the workers take a count that was given, each on cores of
+    its own (``args.worker_cores``)."""
     from ehl_jax._cache import prepare_cli
+    from ehl_jax._cores import CORES_ENV, limit_cores, requested_cores
 
+    cores = getattr(args, "cores", None)
+    count = requested_cores(cores, "--cores")
+    batch = getattr(args, "batch", False) or getattr(args, "batch_size", None) is not None
+    if getattr(args, "command", None) == "sweep" and not batch:
+        # pinned workers measured faster in one run and slower in another (docs/distributed.md):
+        # only when asked for
+        asked = cores is not None or (os.environ.get(CORES_ENV) or "").strip() != ""
+        args.worker_cores = count if asked else None
+    else:
+        limit_cores(cores, name="--cores")
     args.cache_dir = prepare_cli(no_cache=getattr(args, "no_cache", False))
 
 
