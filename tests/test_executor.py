@@ -314,7 +314,8 @@ def test_cli_rejects_bad_physical_sweeps(flags, message, tmp_path, capsys):
 def test_vmapped_batches_inside_the_workers_agree_with_the_serial_loop(executor, serial, tmp_path, capsys):
     """--batch-size with a cluster: tasks of 4 scenes, each one vmapped solve in a worker. The
     batch is the same method as the unbatched solve but not the same floating-point program:
-    rows agree to 1e-9 relative (measured 2.6e-11 at 32 cells), statuses and step counts exactly."""
+    rows agree to 1e-7 relative (measured 2.3e-9 with the default Rodas4 at rtol 1e-6, 2.6e-11
+    with Kvaerno5 at 1e-5, 32 cells), statuses and step counts exactly."""
     reference = serial[1]
     argv = [*CLI_SWEEP, "--batch-size", "4", "--scheduler", executor.client.scheduler.address, "--no-cache",
             "--out", str(tmp_path)]
@@ -323,7 +324,7 @@ def test_vmapped_batches_inside_the_workers_agree_with_the_serial_loop(executor,
     assert np.array_equal(ds.status.values, reference.status.values)
     assert np.array_equal(ds.steps_accepted.values, reference.steps_accepted.values)
     for name in ("bubble_volume", "h_min", "t_end", "dimple_depth"):
-        np.testing.assert_allclose(ds[name].values, reference[name].values, rtol=1e-9, err_msg=name)
+        np.testing.assert_allclose(ds[name].values, reference[name].values, rtol=1e-7, err_msg=name)
     with pytest.raises(ValueError, match="batch_size with bounce=True"):
         run_sweep(EXPONENTS, STOKES, tmp_path / "b.zarr", grid=GRID, executor=LocalExecutor(), bounce=True,
                   batch_size=2)

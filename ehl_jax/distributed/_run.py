@@ -102,7 +102,7 @@ def run_sweep(
     batch_size: instead, tasks of ``batch_size`` scenes each, solved as one vmapped batch in the
     worker (``solve_scene_batch``: where a worker has an accelerator; on a CPU the batch was
     measured slower than one by one). Scenes of similar St share a batch. Rows then agree with
-    the serial loop to about 1e-10 relative, not bit for bit; the batch size is part of the
+    the serial loop to about 1e-8 relative, not bit for bit; the batch size is part of the
     store's settings. Not with ``bounce``.
 
     executor: a ``DaskExecutor`` or ``LocalExecutor`` (or anything with their ``as_completed``);

@@ -165,7 +165,7 @@ def solve_scene(spec: dict, settings: dict) -> dict:
 def solve_scene_batch(specs: list, settings: dict) -> list[dict]:
     """Run dimensionless approach scenes as one vmapped batch (``ehl_jax.sweep``'s batch, for a
     worker with an accelerator): their rows (``row_of``), each with ``wall_s`` the batch's time
-    divided by its width. The batch's numbers agree with the unbatched solve's to about 1e-10
+    divided by its width. The batch's numbers agree with the unbatched solve's to about 1e-8
     relative, not bit for bit (docs/distributed.md)."""
     from .._discretise import discretise
     from .._sweep import _run_batch
