@@ -29,6 +29,9 @@ __all__ = [
     "IncompressibleFilm",
     "cavitating_film",
     "gas_film",
+    "FilmChoice",
+    "choose_film",
+    "solid_inertia",
     "AbstractProfile",
     "AbstractRosenbrock",
     "BernsteinProfile",
@@ -123,6 +126,9 @@ _LAZY = {
     "IncompressibleFilm": ("_films", "IncompressibleFilm"),
     "cavitating_film": ("_films", "cavitating_film"),
     "gas_film": ("_films", "gas_film"),
+    "FilmChoice": ("_model_choice", "FilmChoice"),
+    "choose_film": ("_model_choice", "choose_film"),
+    "solid_inertia": ("_model_choice", "solid_inertia"),
     "profile_forcing": ("_dynamics", "profile_forcing"),
     "vector_field": ("_dynamics", "vector_field"),
     "GradientCheck": ("_finite_differences", "GradientCheck"),
@@ -218,6 +224,7 @@ if TYPE_CHECKING:
     from ._discretise import GridConfig, discretise  # noqa: E402
     from ._dynamics import Discretisation, Forcing, profile_forcing, vector_field  # noqa: E402
     from ._films import AbstractFilm, CavitatingFilm, GasFilm, IncompressibleFilm, cavitating_film, gas_film  # noqa: E402
+    from ._model_choice import FilmChoice, choose_film, solid_inertia  # noqa: E402
     from ._finite_differences import GradientCheck, central_difference, check_gradient, fd_step  # noqa: E402
     from ._gradients import (  # noqa: E402
         OBJECTIVES,

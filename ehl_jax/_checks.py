@@ -24,6 +24,7 @@ import diffrax as dfx
 __all__ = [
     "N_RANGE",
     "PHI_LIMIT",
+    "INERTIA_LIMITS",
     "MIN_CELLS",
     "DENSE_MATRICES",
     "QuasiStaticWarning",
@@ -42,7 +43,11 @@ __all__ = [
 ]
 
 N_RANGE = (1.0, 16.0)
-PHI_LIMIT = 0.1
+# the solid's neglected inertial stress over its elastic stress, phi^(6/5) (docs/model.md
+# section 21): said below the first, warned up to the second and beyond, refused above the third
+INERTIA_LIMITS = (0.02, 0.15, 1.0)
+# phi where a QuasiStaticWarning starts: phi^(6/5) = INERTIA_LIMITS[0]
+PHI_LIMIT = 0.02 ** (5 / 6)
 MIN_CELLS = 16
 # float64 N x N matrices alive at the peak of one run: the growth of the peak resident memory
 # between N = 3000 and 4500 (docs/validation.md, "Input checks") was 10.2 matrices for

@@ -21,6 +21,7 @@ from ._jacobian import GapGuard, ehl_jacobian
 from ._profiles import as_profile
 from ._rosenbrock import Rodas4, Rodas5P
 from ._results import SimulationResult, build_bounce, build_result
+from ._model_choice import solid_inertia
 from ._scales import Scene, quasi_static_phi, scales
 from ._solve import SolverConfig, default_solver, relaxed_chord, solve
 
@@ -165,7 +166,8 @@ def simulate_dimensionless(
 
 
 def check_scene(scene: Scene, *, warn: bool = True, stacklevel: int = 3) -> None:
-    """Check a physical scene's fields; warn (QuasiStaticWarning) when phi > PHI_LIMIT."""
+    """Check a physical scene's fields; warn (QuasiStaticWarning) when the solid's neglected
+    inertial stress phi^(6/5) exceeds INERTIA_LIMITS[0] = 0.02 (phi > PHI_LIMIT; section 21)."""
     if not isinstance(scene, Scene):
         raise ValueError(f"scene={scene!r}: must be an ehl_jax.Scene")
     scene.profile.check()
@@ -174,14 +176,10 @@ def check_scene(scene: Scene, *, warn: bool = True, stacklevel: int = 3) -> None
     check_in_range("poisson", scene.poisson, -1.0, 0.5, closed=(False, True))
     if scene.density is not None:
         check_positive("density", scene.density, "kg/m^3")
-        phi = float(quasi_static_phi(scene))
-        if warn and phi > PHI_LIMIT:
-            warnings.warn(
-                f"phi={phi:.3g} > {PHI_LIMIT}: elastic waves are not fast against the impact; "
-                "the quasi-static model does not hold for this scene",
-                QuasiStaticWarning,
-                stacklevel=stacklevel,
-            )
+        inertia = solid_inertia(scene)
+        if warn and inertia["level"] != "negligible":
+            warnings.warn(f"{inertia['message']} (docs/model.md section 21)", QuasiStaticWarning,
+                          stacklevel=stacklevel)
 
 
 def simulate(

@@ -18,7 +18,7 @@ LAYERS = {
     0: ("ehl_jax._types", "ehl_jax._status", "ehl_jax._checks", "ehl_jax._cache"),
     1: ("ehl_jax._aot", "ehl_jax._rosenbrock", "ehl_jax._grid", "ehl_jax._kernel", "ehl_jax._reynolds", "ehl_jax._dry_contact", "ehl_jax._profiles", "ehl_jax._films"),
     2: ("ehl_jax._scales", "ehl_jax._scenes", "ehl_jax._dynamics", "ehl_jax._discretise", "ehl_jax._jacobian"),
-    3: ("ehl_jax._solve", "ehl_jax._smooth", "ehl_jax._observables"),
+    3: ("ehl_jax._solve", "ehl_jax._smooth", "ehl_jax._observables", "ehl_jax._model_choice"),
     4: ("ehl_jax._bounce",),
     5: ("ehl_jax._results",),
     6: ("ehl_jax._simulate",),

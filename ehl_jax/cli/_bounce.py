@@ -73,7 +73,8 @@ def cmd_bounce(args) -> int:
     from ehl_jax.io import atomic_dir, config_to_dict, plot_bounce, versions, write_bounce
 
     scene = _main._scene(args)
-    film, fluid = _main._film(args, scene)
+    film, fluid, choice = _main._film(args, scene, bounce=True)
+    solid = _main.check_solid(args, scene)
     grid, config = _main._configs(args)
     stops = _stops(args)
     out = _main._out(args)
@@ -91,14 +92,14 @@ def cmd_bounce(args) -> int:
     result, wall_s = _main._run_scene(scene, n, stokes, grid, config, film=film, **stops)
     record = _main.film_record(result, fluid)
     print(_summary(result, wall_s))
-    print(f"  film model  {_main._film_line(record)}")
+    print(_main.validity_lines(record, choice, solid))
     check = _outer_film(args, scene, n, stokes, grid, config, stops, result, film)
     extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions(),
                  stop=dict(kind="separation" if args.stop_time is None and args.stop_gap is None
                            else "time" if args.stop_time is not None else "gap",
                            stop_time=args.stop_time, stop_gap=args.stop_gap), film_model=record)
     if scene is not None:
-        extra["validity"] = ehl_jax.film_validity(scene, result)
+        extra["validity"] = _main.validity_record(scene, result, choice, solid)
     if check is not None:
         extra["outer_film_check"] = check
     with atomic_dir(out) as tmp:

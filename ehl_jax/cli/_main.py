@@ -68,7 +68,7 @@ FLUID_NAMES = ("air", "water", "glycerol", "silicone-oil")
 FILM_NAMES = ("incompressible", "gas", "cavitating")
 SLIP_MODELS = ("none", "first-order")
 DIMENSIONLESS_FIELDS = ("n", "stokes")
-PHI_LIMIT = 0.1
+PHI_LIMIT = 0.02 ** (5 / 6)  # phi^(6/5) = 0.02
 
 DEFAULT_STOKES = 1000.0
 DEFAULT_GRID = 200
@@ -170,15 +170,19 @@ def _add_film(p) -> None:
     film.add_argument("--fluid", choices=FLUID_NAMES,
                       help="the film fluid at 20 C: its viscosity (unless --eta), mean free path, cavitation pressure")
     film.add_argument("--film", choices=FILM_NAMES,
-                      help="force the film model (default incompressible; gas: compressible with slip; "
+                      help="force the film model (default: chosen from the scene's groups when the fluid is "
+                           "named, docs/model.md section 21; else incompressible; gas: compressible with slip; "
                            "cavitating: a liquid that cavitates)")
     film.add_argument("--ambient-pressure", type=float, metavar="PA", help="ambient pressure [Pa] (default 101325)")
     film.add_argument("--mean-free-path", type=float, metavar="M",
                       help="mean free path of the gas at the ambient pressure [m] (air: 68e-9)")
     film.add_argument("--cavitation-pressure", type=float, metavar="PA",
                       help="absolute cavitation pressure of the liquid [Pa] (water: its vapour pressure, 2339)")
-    film.add_argument("--slip", choices=SLIP_MODELS, default="first-order",
-                      help="gas film flow factor: none (Q = 1) or first-order (Q = 1 + 6 Kn; default)")
+    film.add_argument("--slip", choices=SLIP_MODELS, default=None,
+                      help="gas film flow factor: none (Q = 1) or first-order (Q = 1 + 6 Kn; default with "
+                           "--film gas; without --film the chooser picks it)")
+    film.add_argument("--force", action="store_true",
+                      help="run a scene whose solid inertia phi^(6/5) exceeds 1 (refused otherwise)")
 
 
 def _add_simulate(sub) -> None:
@@ -502,15 +506,17 @@ def _tabulated_scene(args):
 
 
 _FILM_FLAGS = (("--fluid", "fluid"), ("--film", "film"), ("--ambient-pressure", "ambient_pressure"),
-               ("--mean-free-path", "mean_free_path"), ("--cavitation-pressure", "cavitation_pressure"))
+               ("--mean-free-path", "mean_free_path"), ("--cavitation-pressure", "cavitation_pressure"),
+               ("--slip", "slip"))
 
 
-def _film(args, scene):
-    """(film model, its record for result.json) of the fluid and film flags; (None, None) without
-    them. ValueError naming the flag for a bad value or a model the fluid contradicts."""
+def _film(args, scene, bounce: bool = False):
+    """(film model, its record for result.json, the chooser's FilmChoice or None) of the fluid
+    and film flags; (None, None, None) without them. Without --film the model is chosen
+    (``_choice``). ValueError naming the flag for a bad value or a model the fluid contradicts."""
     given = [flag for flag, attr in _FILM_FLAGS if getattr(args, attr, None) is not None]
     if not given:
-        return None, None
+        return None, None, None
     if scene is None:
         raise ValueError(f"{', '.join(given)}: only with a physical scene ({_NEEDED})")
     import ehl_jax
@@ -531,8 +537,15 @@ def _film(args, scene):
             raise ValueError(f"--cavitation-pressure={cavitation!r}: must lie in [0, {ambient:g}] Pa (absolute; "
                              "a liquid cavitates at or below the ambient pressure)")
     gas = fluid.gas if fluid is not None else float(scene.viscosity) < GAS_VISCOSITY
-    kind = args.film or "incompressible"
     what = f"--fluid {args.fluid}" if fluid is not None else f"--eta {float(scene.viscosity):g} Pa s"
+    record = dict(fluid=args.fluid, gas=gas, viscosity=float(scene.viscosity), ambient_pressure=ambient,
+                  mean_free_path=path, cavitation_pressure=cavitation)
+    choice = None
+    if args.film is None:
+        choice = _choice(args, scene, gas, path, cavitation, ambient, bounce)
+        kind, slip = choice.film, choice.slip
+    else:
+        kind, slip = args.film, args.slip or "first-order"
     if kind == "gas" and not gas:
         raise ValueError(f"--film gas: {what} is a liquid; the gas film needs a gas (e.g. --fluid air)")
     if kind == "cavitating" and gas:
@@ -542,10 +555,49 @@ def _film(args, scene):
     if kind == "cavitating" and cavitation is None:
         raise ValueError("--cavitation-pressure: needed for --film cavitating (or --fluid water, ...)")
     film = scene_film(kind, ehl_jax.scales(scene), gas=gas, ambient_pressure=ambient, mean_free_path=path,
-                      cavitation_pressure=cavitation, slip=args.slip)
-    record = dict(fluid=args.fluid, gas=gas, viscosity=float(scene.viscosity), ambient_pressure=ambient,
-                  mean_free_path=path, cavitation_pressure=cavitation)
-    return film, record
+                      cavitation_pressure=cavitation, slip=slip)
+    return film, record, choice
+
+
+def _choice(args, scene, gas, path, cavitation, ambient, bounce):
+    """The chooser's pick (ehl_jax.choose_film) for a fluid named by its flags, at --accuracy
+    (default 0.01); ValueError where a property it needs is missing."""
+    from ehl_jax._films import Fluid
+    from ehl_jax._model_choice import choose_film
+
+    if gas and path is None:
+        raise ValueError("--mean-free-path: needed to choose the gas film (or --fluid air, or --film)")
+    if args.slip is not None:
+        raise ValueError("--slip: only with --film gas (without --film the chooser picks the slip)")
+    fluid = Fluid(float(scene.viscosity), gas, mean_free_path=path, cavitation_pressure=cavitation)
+    accuracy = 0.01 if args.accuracy is None else args.accuracy
+    return choose_film(scene, fluid, accuracy=accuracy, bounce=bounce, ambient_pressure=ambient)
+
+
+def check_solid(args, scene) -> dict | None:
+    """The quasi-static solid check (ehl_jax.solid_inertia) of a scene with a density; ValueError
+    with the numbers when phi^(6/5) > 1 and --force is not given."""
+    if scene is None or scene.density is None:
+        return None
+    from ehl_jax._model_choice import solid_inertia
+
+    check = solid_inertia(scene)
+    if check["level"] == "refused" and not getattr(args, "force", False):
+        raise ValueError(f"--density {float(scene.density):g}: {check['message']}; pass --force to run anyway")
+    return check
+
+
+def validity_record(scene, result, choice, solid) -> dict:
+    """result.json's ``validity``: the film's groups after the run (ehl_jax.film_validity), the
+    chooser's pick with its groups and reason (None where the model was forced or no fluid was
+    named) and the quasi-static solid check."""
+    import ehl_jax
+
+    out = dict(ehl_jax.film_validity(scene, result))
+    out["film_choice"] = None if choice is None else dict(film=choice.film, slip=choice.slip, reason=choice.reason,
+                                                         groups=choice.groups)
+    out["solid_inertia"] = solid
+    return out
 
 
 def film_record(result, fluid: dict | None) -> dict:
@@ -575,6 +627,17 @@ def _film_line(record: dict) -> str:
     fluid = record.get("fluid") or {}
     name = record["name"] + (f" ({fluid['fluid']})" if fluid.get("fluid") else "")
     return f"{name}" + (f": {groups}" if groups else "")
+
+
+def validity_lines(record: dict, choice, solid) -> str:
+    """The summary's lines on the film model (chosen or forced, with the reason) and the solid."""
+    how = "" if record.get("fluid") is None else " (forced)" if choice is None else " (chosen)"
+    lines = [f"  film model  {_film_line(record)}{how}"]
+    if choice is not None:
+        lines.append(f"  why         {choice.reason}")
+    if solid is not None:
+        lines.append(f"  solid       {solid['message']}")
+    return "\n".join(lines)
 
 
 def _configs(args, *, scenes: int = 1, parameters: int = 0):
@@ -638,7 +701,8 @@ def _cmd_simulate(args) -> int:
     from ehl_jax.io import atomic_dir, config_to_dict, plot_summary, versions, write_result
 
     scene = _scene(args)
-    film, fluid = _film(args, scene)
+    film, fluid, choice = _film(args, scene)
+    solid = check_solid(args, scene)
     explicit_grid = args.grid is not None
     args.grid = DEFAULT_GRID if args.grid is None else args.grid
     if scene is None:
@@ -660,11 +724,13 @@ def _cmd_simulate(args) -> int:
     result, wall_s = _run_scene(scene, n, stokes, grid, config, film=film)
     record = film_record(result, fluid)
     print(_summary(result, wall_s, phi))
-    print(f"  film model  {_film_line(record)}")
+    print(validity_lines(record, choice, solid))
 
     extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions(), film_model=record)
     if phi is not None:
         extra["phi"] = phi
+    if scene is not None:
+        extra["validity"] = validity_record(scene, result, choice, solid)
     with atomic_dir(out) as tmp:
         write_result(result, tmp, **extra)
         plot_summary(result, tmp / "summary.png")
