@@ -29,8 +29,8 @@ from ._scales import Scene, quasi_static_phi, scales
 
 __all__ = ["FilmChoice", "choose_film", "film_from_groups", "solid_inertia", "inertia_level", "CHOOSER_CONSTANTS"]
 
-# the margin on the estimated changes, and on the suction (which the map's 64 cells underestimate:
-# 1.42 P there against 1.81 P at 200 cells in benchmarks/results/film_models.json's water bounce)
+# the margin on the estimated changes, and on the suction, which the map's 64 cells underestimate
+# (water, V0 = 0.05 m/s, E* = 1.4 MPa, R = 7.1 mm, St = 45: 1.42 P at 64 cells, 1.74 at 128, 1.87 at 200)
 MARGIN = 2.0
 SUCTION_MARGIN = 1.5
 # benchmarks/results/film_choice.json "fits" (64 cells), rounded up, before the margins
