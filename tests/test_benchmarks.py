@@ -35,6 +35,7 @@ SCRIPTS = {
     "cold_start": "cold_start_quick.json",
     "neck_resolution": "neck_resolution_quick.json",
     "film_models": "film_models_quick.json",
+    "film_choice": "film_choice_quick.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -55,7 +56,7 @@ def _load(name):
 # quick presets over about a minute on the 2-core machine: in the slow run (pytest -m slow)
 SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "bounce_energy",
         "gradient_solvers", "cost", "executor", "stability", "forward",
-        "cold_start", "neck_resolution", "film_models"}
+        "cold_start", "neck_resolution", "film_models", "film_choice"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SCRIPTS)])
