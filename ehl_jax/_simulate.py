@@ -12,17 +12,17 @@ import jax.numpy as jnp
 import dataclasses
 
 from ._bounce import BounceStop, solve_bounce
-from ._checks import (PHI_LIMIT, QuasiStaticWarning, check_config, check_finite, check_in_range,
+from ._checks import (QuasiStaticWarning, check_config, check_finite, check_in_range,
                       check_positive)
 from ._discretise import GridConfig, discretise
 from ._dynamics import Discretisation, profile_forcing
 from ._films import AbstractFilm, checked_film, film_groups
 from ._jacobian import GapGuard, ehl_jacobian
+from ._model_choice import solid_inertia
 from ._profiles import as_profile
 from ._rosenbrock import Rodas4, Rodas5P
 from ._results import SimulationResult, build_bounce, build_result
-from ._model_choice import solid_inertia
-from ._scales import Scene, quasi_static_phi, scales
+from ._scales import Scene, scales
 from ._solve import SolverConfig, default_solver, relaxed_chord, solve
 
 __all__ = [

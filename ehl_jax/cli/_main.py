@@ -855,11 +855,9 @@ def _cmd_gradient(args) -> int:
         flush=True,
     )
     if phi is not None and phi > PHI_LIMIT:
-        print(
-            f"warning: phi={phi:.3g} > {PHI_LIMIT}: elastic waves are not fast against the impact; "
-            "the quasi-static model does not hold for this scene",
-            file=sys.stderr,
-        )
+        from ehl_jax._model_choice import solid_inertia
+
+        print(f"warning: {solid_inertia(scene)['message']} (docs/model.md section 21)", file=sys.stderr)
     start = time.perf_counter()
     result = ehl_jax.value_and_grad(objective, scene, wrt, config=config, model=model)
     wall_s = time.perf_counter() - start
