@@ -201,7 +201,8 @@ def _add_simulate(sub) -> None:
     num.add_argument("--accuracy", type=float, default=None, metavar="A",
                      help="relative accuracy of the bubble volume (e.g. 0.01): grid and tolerances from the "
                           "automatic-resolution rule (docs/model.md section 16) unless --grid/--rtol/--atol say "
-                          "otherwise; with --grid, a warning when the grid is coarser than the rule asks")
+                          "otherwise; with --grid, a warning when the grid is coarser than the rule asks; with "
+                          "--fluid and no --film, the film model is chosen to meet it (default 0.01; section 21)")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output folder (default {DEFAULT_OUT})")
     _add_cache_flag(p)
     p.set_defaults(func=_cmd_simulate)
@@ -280,8 +281,9 @@ def _add_bounce(sub) -> None:
                       help="stop when the tip position rises through D, above the start D(0) "
                            "(H units; metres for a physical scene)")
     p.add_argument("--accuracy", type=float, default=0.01,
-                   help="for n < 4/3 without --body-radius: warn when 1.5 x R_out moves e by more than this "
-                        "(default 0.01)")
+                   help="the accuracy of e (default 0.01): for --fluid without --film, the film model is chosen "
+                        "to meet it (docs/model.md section 21); for n < 4/3 without --body-radius, warn when "
+                        "1.5 x R_out moves e by more than this")
     p.add_argument("--out", default="bounce-out", metavar="DIR", help="output folder (default bounce-out)")
     _add_cache_flag(p)
     p.set_defaults(func=_cmd_bounce)
