@@ -213,6 +213,8 @@ AIR_SCENE = ["--n", "2", "--k", "7.1e-3", "--V", "0.05", "--mass", "1.7e-3", "--
     (["--fluid", "air", "--film", "cavitating"], ["--film cavitating", "gas"]),
     (["--eta", "1.8e-5", "--film", "gas"], ["--mean-free-path"]),
     (["--film", "fluid"], ["--film"]),
+    (["--fluid", "air", "--slip", "none"], ["--slip", "--film gas"]),
+    (["--eta", "1.8e-5", "--ambient-pressure", "1e5"], ["--mean-free-path", "choose"]),
 ])
 def test_bad_fluid_input_exits_2_naming_it(argv, names, tmp_path, capsys):
     from ehl_jax.cli import main
