@@ -18,6 +18,10 @@ nav:
   - Benchmarks: benchmarks.md
   - Reproducing the paper: reproduction.md
   - Shape design: design.md
+  - Design demonstrations:
+      - "P1: least bubble under a pressure cap": design_p1.md
+      - "P2: contact area at a roughness": design_p2.md
+      - "P3: robust over the approach speed": design_p3.md
   - Bounce and restitution: bounce.md
   - Distributed sweeps: distributed.md
   - API reference: api.md
