@@ -44,6 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-min", type=float, default=1.2, help="lower bound of n (default 1.2)")
     p.add_argument("--n-scan-max", type=float, default=3.5, help="end of the scan in n (default 3.5)")
     p.add_argument("--steps", type=int, default=40, help="iterations per run (default 40)")
+    p.add_argument("--part", choices=("all", "power-law", "free-form", "verify"), default="all",
+                   help="power-law: the scan and the power-law runs; free-form: the free-form runs against the "
+                        "power-law results already in --out; verify: the best power law per roughness re-run at 400 cells, "
+                        "rtol 1e-7 (default all)")
+    p.add_argument("--weights", type=int, default=16, help="Bernstein weights of the free form (default 16)")
     return p
 
 
@@ -96,8 +101,73 @@ def log_area_slsqp(design, objective, scene, cap, grid, config) -> dict:
             "kkt": kkt(x, log_point, lam, lo, hi, problem.equality, g0, ["n"])}
 
 
+def free_form_runs(args, scene, grid, config, out: Path) -> dict:
+    """The free form (P1's BernsteinDesign, the normalisation point held) from all weights 0,
+    maximising the area at each roughness under the cap, against the best power law of runs.json."""
+    import json
+
+    power = json.load(open(out / "runs.json"))["runs"]
+    design = common.free_form(args.weights)
+    rows = []
+    for rough in [float(v) for v in args.roughness.split(",")]:
+        best = max((r["log_area_slsqp"] for r in power if r["roughness_m"] == rough),
+                   key=lambda r: r["area_own_grid_m2"] if r["p_peak_own_grid_Pa"] <= args.cap * 1.005 else -1.0)
+        objective = dataclasses.replace(optimize.contact(contact_threshold=rough), bubble_ref=1.0,
+                                        area_ref=best["area_own_grid_m2"])
+        t = time.perf_counter()
+        history = optimize.run(design, objective, scene, "lbfgs", constraints=(Constraint("p_peak", "<=", args.cap),),
+                               hold_radius=common.POINT, steps=args.steps, grid=grid, config=config,
+                               out=out / f"rough_{rough * 1e6:g}um" / "free_form", plots=False, log=None,
+                               outputs=Outputs(plots=False, verify_cells=400))
+        b = history.best
+        ver = b.get("verification") or {}
+        area_fine = None if not ver.get("values") else -ver["values"]["objective"] * objective.area_ref
+        rows.append({"roughness_m": rough, "area_m2": -b["objective"] * objective.area_ref,
+                     "area_400_m2": area_fine, "constraints": b.get("constraints"), "verification": ver,
+                     "stop_reason": history.stop_reason, "iterations": len(history.iterates) - 1,
+                     "kkt": b.get("best_kkt") or best_kkt(history), "power_law_best": best,
+                     "gain": None if area_fine is None else area_fine / best["area_own_grid_m2"],
+                     "wall_s": time.perf_counter() - t})
+        print(f"free form, roughness {rough:g} m: A={rows[-1]['area_m2']:.4g} m^2 (400 cells {area_fine}) against the "
+              f"power law's {best['area_own_grid_m2']:.4g} ({history.stop_reason}) [{rows[-1]['wall_s']:.1f} s]",
+              flush=True)
+        common.write_json(out / "free_form.json", {"cap_Pa": args.cap, "cells": args.cells, "weights": args.weights,
+                                                   "runs": rows})
+    return rows
+
+
+def verify_power_law(args, scene, out: Path) -> list:
+    """The best feasible power law of runs.json per roughness at 400 cells, rtol = atol = 1e-7."""
+    import json
+
+    power = json.load(open(out / "runs.json"))["runs"]
+    design = common.power_law()
+    grid, config = numerics(400, True, 1e-7, 1e-7)
+    rows = []
+    for rough in [float(v) for v in args.roughness.split(",")]:
+        best = max((r["log_area_slsqp"] for r in power if r["roughness_m"] == rough),
+                   key=lambda r: r["area_own_grid_m2"] if r["p_peak_own_grid_Pa"] <= args.cap * 1.005 else -1.0)
+        area, pressure = ehl_jax.value_and_grad_many(OBSERVABLES, design.scene(np.array([best["n"]]), scene), "n",
+                                                     grid=grid, config=config, roughness=rough)
+        rows.append({"roughness_m": rough, "n": best["n"], "area_64_m2": best["area_own_grid_m2"],
+                     "area_400_m2": float(area.value), "p_peak_400_Pa": float(pressure.value)})
+        print(rows[-1], flush=True)
+    common.write_json(out / "power_law_400.json", {"cells": 400, "rtol": 1e-7, "rows": rows})
+    return rows
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    if args.part == "verify":
+        warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
+        verify_power_law(args, common.water_scene(), Path(args.out))
+        return 0
+    if args.part == "free-form":
+        warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
+        warnings.simplefilter("ignore", ehl_jax.FilmValidityWarning)
+        grid, config = numerics(args.cells)
+        free_form_runs(args, common.water_scene(), grid, config, Path(args.out))
+        return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
@@ -149,6 +219,8 @@ def main(argv=None) -> int:
     common.write_json(out / "scan.json", {"cap_Pa": args.cap, "cells": args.cells, "scans": scans})
     common.write_json(out / "runs.json", {"cap_Pa": args.cap, "cells": args.cells, "runs": runs})
     plot(scans, runs, args.cap, out / "p2.png")
+    if args.part == "all":
+        free_form_runs(args, scene, grid, config, out)
     return 0
 
 
