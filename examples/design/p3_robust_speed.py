@@ -1,0 +1,190 @@
+"""P3: a tip robust over the approach speed (docs/design_p3.md).
+
+    python examples/design/p3_robust_speed.py [--out docs/design/p3] [--cells 64] [--cap 100e3]
+
+Minimises the worst-case bubble volume over a few approach speeds under the peak-pressure cap
+at every one of them, with the epigraph variable t (minimise t subject to Omega(x; V_i) <= t
+and p_peak(x; V_i) <= cap for all i), by SLSQP on the exact gradients of
+``ehl_jax.value_and_grad_many`` (one ``optimize.problem.Problem`` per speed, each on the grid
+pinned at its start scene). The same design space is optimised at the middle speed alone, and
+both designs are re-run over a wider set of speeds. Power law (n) and free form (P Bernstein
+weights, the normalisation point held by an equality). Writes p3.json and p3.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import Bounds, minimize
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import common  # noqa: E402
+
+import ehl_jax  # noqa: E402
+import optimize  # noqa: E402
+from optimize.lagrangian import kkt  # noqa: E402
+from optimize.loop import numerics, problem_of  # noqa: E402
+from optimize.problem import Constraint  # noqa: E402
+
+UNIT = 1e-12  # m^3: the objective is the bubble volume in this unit
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default="docs/design/p3", help="output folder (default docs/design/p3)")
+    p.add_argument("--cells", type=int, default=64, help="cells (default 64)")
+    p.add_argument("--cap", type=float, default=100e3, help="peak-pressure cap [Pa] at every speed (default 100e3)")
+    p.add_argument("--speeds", default="0.05,0.1,0.2", help="design speeds [m/s] (default 0.05,0.1,0.2)")
+    p.add_argument("--check-speeds", default="0.04,0.05,0.07,0.1,0.14,0.2,0.25",
+                   help="speeds [m/s] of the re-run of both designs")
+    p.add_argument("--weights", type=int, default=16, help="Bernstein weights of the free form (default 16)")
+    p.add_argument("--maxiter", type=int, default=60, help="SLSQP iterations (default 60)")
+    return p
+
+
+def problems(design, speeds, cap, grid, config):
+    """One Problem per speed: J = Omega / 1e-12 m^3, c = p_peak/cap - 1 (and the held point)."""
+    objective = dataclasses.replace(optimize.bubble(contact_threshold=1e-6), bubble_ref=UNIT, area_ref=1.0)
+    out = []
+    for v in speeds:
+        scene = common.water_scene(v)
+        start = design.scene(design.initial(scene), scene)
+        model = ehl_jax.scene_model(start, grid)
+        out.append(problem_of(design, objective, start, (Constraint("p_peak", "<=", cap),), "point", grid=grid,
+                              config=config, hold_radius=common.POINT, model=model))
+    return out
+
+
+def solve(design, probs, maxiter, epigraph: bool) -> dict:
+    """SLSQP: min t s.t. J_i <= t, c_i <= 0 (epigraph) or min J over the one problem."""
+    lo, hi = design.bounds()
+    d = lo.size
+    cache = {}
+
+    def points(x):
+        key = np.asarray(x, float).tobytes()
+        if key not in cache:
+            pts = [p.evaluate(np.clip(x, lo, hi)) for p in probs]
+            bad = [p for p in pts if not p.ok]
+            if bad:
+                raise RuntimeError(f"simulation {bad[0].status}: {bad[0].message}")
+            cache[key] = pts
+        return cache[key]
+
+    hold = probs[0].point_hold is not None
+    cons = []
+    for i in range(len(probs)):
+        if epigraph:
+            cons.append({"type": "ineq", "fun": lambda z, i=i: z[-1] - points(z[:d])[i].f,
+                         "jac": lambda z, i=i: np.append(-points(z[:d])[i].grad, 1.0)})
+        cons.append({"type": "ineq", "fun": lambda z, i=i: -points(z[:d])[i].c[0],
+                     "jac": lambda z, i=i: np.append(-points(z[:d])[i].jac[0], 0.0) if epigraph else -points(z[:d])[i].jac[0]})
+    if hold:
+        cons.insert(0, {"type": "eq", "fun": lambda z: points(z[:d])[0].c[-1],
+                        "jac": lambda z: np.append(points(z[:d])[0].jac[-1], 0.0) if epigraph else points(z[:d])[0].jac[-1]})
+    x0 = design.initial(probs[0].scene)
+    t0 = time.perf_counter()
+    if epigraph:
+        z0 = np.append(x0, max(p.f for p in points(x0)))
+        res = minimize(lambda z: (z[-1], np.append(np.zeros(d), 1.0)), z0, jac=True, method="SLSQP",
+                       bounds=Bounds(np.append(lo, 0.0), np.append(hi, np.inf)), constraints=cons,
+                       options={"maxiter": maxiter, "ftol": 1e-9})
+        x = np.clip(res.x[:d], lo, hi)
+    else:
+        res = minimize(lambda x: (points(x)[0].f, points(x)[0].grad), x0, jac=True, method="SLSQP",
+                       bounds=Bounds(lo, hi), constraints=cons, options={"maxiter": maxiter, "ftol": 1e-9})
+        x = np.clip(res.x, lo, hi)
+    pts = points(x)
+    record = {"status": "ok" if res.success else "not_converged", "message": str(res.message), "iterations": int(res.nit),
+              "evaluations": len(cache), "wall_s": time.perf_counter() - t0, "x": x.tolist(),
+              "bubble_m3": [p.f * UNIT for p in pts], "p_peak_Pa": [p.extra["constraints"][probs[0].labels[0]] for p in pts],
+              "multipliers": np.asarray(getattr(res, "multipliers", [])).tolist()}
+    if not epigraph and not hold:
+        lam = np.asarray(res.multipliers, float) if getattr(res, "multipliers", None) is not None else np.zeros(1)
+        record["kkt"] = kkt(x, pts[0], lam[:1], lo, hi, probs[0].equality, float(np.linalg.norm(points(x0)[0].grad)))
+    if epigraph:
+        record["t_m3"] = float(res.x[-1]) * UNIT
+    return record
+
+
+def recheck(design, x, speeds, grid) -> list:
+    """Bubble volume and peak pressure of design x at each speed, each on its own grid."""
+    rows = []
+    for v in speeds:
+        scene = design.scene(np.asarray(x, float), common.water_scene(v))
+        bubble, pressure = ehl_jax.value_and_grad_many(("bubble_volume_physical", "p_peak_physical"), scene,
+                                                       design.wrt(), grid=grid)
+        rows.append({"speed": v, "bubble_m3": float(bubble.value), "p_peak_Pa": float(pressure.value),
+                     "stokes": float(ehl_jax.scales(scene).stokes), "phi": float(ehl_jax.quasi_static_phi(scene)),
+                     "status": bubble.status})
+    return rows
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
+    warnings.simplefilter("ignore", ehl_jax.FilmValidityWarning)
+    speeds = [float(v) for v in args.speeds.split(",")]
+    checks = [float(v) for v in args.check_speeds.split(",")]
+    grid, config = numerics(args.cells)
+    middle = speeds[len(speeds) // 2]
+    result = {"cap_Pa": args.cap, "speeds": speeds, "check_speeds": checks, "cells": args.cells, "designs": {}}
+    for label, design in (("power_law", common.power_law()), ("free_form", common.free_form(args.weights))):
+        t = time.perf_counter()
+        robust = solve(design, problems(design, speeds, args.cap, grid, config), args.maxiter, epigraph=True)
+        single = solve(design, problems(design, [middle], args.cap, grid, config), args.maxiter, epigraph=False)
+        entry = {"robust": robust, "middle_speed": single}
+        for key, rec in (("robust", robust), ("middle_speed", single)):
+            rows = recheck(design, rec["x"], checks, grid)
+            rec["check"] = rows
+            rec["worst_bubble_m3"] = max(r["bubble_m3"] for r in rows)
+            rec["worst_p_peak_Pa"] = max(r["p_peak_Pa"] for r in rows)
+            rec["worst_p_peak_in_design_speeds_Pa"] = max(r["p_peak_Pa"] for r in rows if min(speeds) <= r["speed"] <= max(speeds))
+        entry["wall_s"] = time.perf_counter() - t
+        result["designs"][label] = entry
+        print(f"{label}: robust x={np.round(robust['x'], 4).tolist()} worst bubble {robust['worst_bubble_m3']:.4g} "
+              f"({robust['status']}, {robust['iterations']} it); middle-speed worst bubble "
+              f"{single['worst_bubble_m3']:.4g} ({single['status']}); {entry['wall_s']:.1f} s", flush=True)
+        common.write_json(out / "p3.json", result)
+    plot(result, out / "p3.png")
+    return 0
+
+
+def plot(result, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(9, 3.8))
+    for i, (label, entry) in enumerate(result["designs"].items()):
+        for key, style in (("robust", "-o"), ("middle_speed", "--s")):
+            rows = entry[key]["check"]
+            v = [r["speed"] for r in rows]
+            ax.plot(v, [r["bubble_m3"] for r in rows], style, ms=3, color=f"C{i}", label=f"{label}, {key}")
+            bx.plot(v, [r["p_peak_Pa"] / 1e3 for r in rows], style, ms=3, color=f"C{i}", label=f"{label}, {key}")
+    bx.axhline(result["cap_Pa"] / 1e3, color="k", lw=0.8, ls=":")
+    for a in (ax, bx):
+        a.set_xscale("log")
+        a.set_xlabel("approach speed [m/s]")
+        a.axvspan(min(result["speeds"]), max(result["speeds"]), color="0.9")
+    ax.set_ylabel("bubble volume [m$^3$]")
+    bx.set_ylabel("peak pressure [kPa]")
+    ax.legend(fontsize=7)
+    fig.suptitle("P3: robust over the approach speed (water; shaded: the design speeds)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
