@@ -114,7 +114,9 @@ def _export(fn, tree, leaves, static):
     checks = [jax.export.DisabledSafetyCheck.custom_call(target) for target in _CUSTOM_CALLS]
     try:
         return jax.export.export(jax.jit(flat), disabled_checks=checks)(*specs)
-    except _NotExportable:
+    except (_NotExportable, NotImplementedError):
+        # NotImplementedError: a host callback in the program (equinox imported with its default
+        # EQX_ON_ERROR=raise before ehl_jax could choose, e.g. by a Dask worker's main module)
         return None
     except ValueError as exc:  # a custom call not listed above: once more, with it allowed
         targets = set(re.findall(r"custom_call @(\w+)", str(exc)))
@@ -123,7 +125,7 @@ def _export(fn, tree, leaves, static):
         checks += [jax.export.DisabledSafetyCheck.custom_call(target) for target in targets]
         try:
             return jax.export.export(jax.jit(flat), disabled_checks=checks)(*specs)
-        except (ValueError, _NotExportable):
+        except (ValueError, _NotExportable, NotImplementedError):
             return None
 
 
