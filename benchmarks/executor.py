@@ -35,6 +35,7 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import math  # noqa: E402
 import shutil  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
@@ -116,9 +117,16 @@ def _store_write_s(rows, exponents, stokes, settings, scratch: Path) -> float:
     return (time.perf_counter() - start) / len(rows)
 
 
+def _same(x, y) -> bool:
+    """Equal, with NaN equal to NaN (an approach-only row has NaN bounce fields)."""
+    return x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
+
+
 def _same_rows(a, b) -> bool:
-    keep = [{k: v for k, v in row.items() if k != "wall_s"} for row in a]
-    return keep == [{k: v for k, v in row.items() if k != "wall_s"} for row in b]
+    if len(a) != len(b):
+        return False
+    return all(row_a.keys() == row_b.keys() and all(_same(row_a[k], row_b[k]) for k in row_a if k != "wall_s")
+               for row_a, row_b in zip(a, b))
 
 
 def measure(preset: dict, scratch: Path, log=print) -> dict:
@@ -261,10 +269,14 @@ def main(argv=None) -> int:
     parser = benchmark_parser("a sweep on Dask (1, 2 workers) against the serial loop",
                               "N = 32, 4 scenes, the serial loop and 1 worker, one round")
     parser.add_argument("--repeats", type=int, help="timed rounds (default: full 3, quick 1)")
+    parser.add_argument("--cells", type=int, help="cells per scene (default: full 200, quick 32); 400 makes the "
+                        "default solver's scenes 0.3 s or more, the issue's regime")
     args = parser.parse_args(argv)
     preset = dict(QUICK if args.quick else FULL)
     if args.repeats:
         preset["repeats"] = args.repeats
+    if args.cells:
+        preset["cells"] = args.cells
     info = machine_info()
     info["sweep_extra"] = extra_versions()
     print(f"# executor benchmark  cpus={info['cpu_count']} load={info['load_average_at_start']}", flush=True)
@@ -274,7 +286,7 @@ def main(argv=None) -> int:
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     out.update(machine=info, load_average_at_end=_load(), benchmark_wall_s=wall)
-    name = "executor_quick" if args.quick else "executor"
+    name = ("executor_quick" if args.quick else "executor") + (f"_{args.cells}" if args.cells else "")
     write_json(args.out / f"{name}.json", out)
     plot(out, args.out / f"{name}.png")
     ratios = ", ".join(f"{w} {r:.2f}x" for w, r in out["ratio_to_serial"].items())
