@@ -18,6 +18,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 
 import numpy as np
 import pytest
@@ -278,7 +279,9 @@ def test_physical_sweep_rows_are_the_direct_runs_in_si_units(tmp_path, executor,
     for i, n in enumerate([2.0, 3.0]):
         for j, speed in enumerate(speeds):
             scene = ehl_jax.scenes.default_scene(n=n, approach_speed=speed, **material)
-            direct = ehl_jax.simulate(scene, grid=GRID)
+            with warnings.catch_warnings():  # phi = 0.045 here: the row records it instead of warning
+                warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
+                direct = ehl_jax.simulate(scene, grid=GRID)
             sc = direct.scales
             assert ds.bubble_volume.values[i, j] == direct.bubble_volume
             assert ds.St.values[i, j] == float(sc.stokes)

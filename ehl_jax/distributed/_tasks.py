@@ -77,11 +77,13 @@ def scene_of(spec: dict):
 def _run_physical(spec: dict, grid, config, until: str = "rebound"):
     import warnings
 
+    from .._checks import QuasiStaticWarning
     from .._simulate import FilmValidityWarning, simulate
 
     # a worker's warnings reach no one: the row carries the numbers instead (VALIDITY_ROW)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FilmValidityWarning)
+        warnings.simplefilter("ignore", QuasiStaticWarning)
         return simulate(scene_of(spec), config=config, grid=grid, until=until)
 
 
