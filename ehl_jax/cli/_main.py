@@ -1124,8 +1124,6 @@ def _cmd_sweep_dask(args, exponents, stokes, grid, config) -> int:
 
     store = Path(args.out) / "sweep.zarr"
     physical = args.material is not None
-    if physical:  # a bad material fails before any worker starts
-        _check_physical_sweep(exponents, stokes, args.material)
     executor = DaskExecutor(args.workers, scheduler=args.scheduler, timeout=args.timeout,
                             cache=args.cache_dir is not None, cores=getattr(args, "worker_cores", None))
     axis = "V0 [m/s]" if physical else "St"
@@ -1157,17 +1155,6 @@ def _cmd_sweep_dask(args, exponents, stokes, grid, config) -> int:
     json_path, png_path = write_outputs(report, args.out, **extra)
     print(f"wrote {json_path}, {png_path.name}, {store.name}")
     return 0 if report.ok else 1
-
-
-def _check_physical_sweep(exponents, speeds, material) -> None:
-    """Every scene of a physical sweep, checked as ``simulate`` checks it (ValueError naming the
-    field), before any worker starts."""
-    from ehl_jax._simulate import check_scene
-    from ehl_jax.distributed._tasks import physical_scene, scene_of
-
-    for n in exponents:
-        for speed in speeds:
-            check_scene(scene_of(physical_scene(n, speed, material)), warn=False)
 
 
 def _prepare(args) -> None:

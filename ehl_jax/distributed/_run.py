@@ -149,7 +149,7 @@ def run_physical_sweep(
     on_row=None,
     bounce: bool = False,
 ) -> SweepReport:
-    """Every (n, V0) scene of a physical scene in SI units: ``ehl_jax.default_scene(n,
+    """Every (n, V0) scene of a physical scene in SI units: ``ehl_jax.scenes.default_scene(n,
     approach_speed=V0, **material)``, i.e. the tip through the normalisation point of
     ``material['radius']`` (k follows n), on an executor as ``run_sweep`` does. The store's
     dimensions are n x V0 [m/s]; each row also has its St and its values in SI units
@@ -164,8 +164,9 @@ def run_physical_sweep(
     check_config(config)
     from .._simulate import check_scene
 
-    first = {"kind": "physical", "n": exponents[0], "V0": speeds[0], "material": material}
-    check_scene(scene_of(first), warn=False)  # a bad material fails here, naming the field
+    for n in exponents:  # every scene checked as simulate checks it, before any worker starts
+        for speed in speeds:
+            check_scene(scene_of(physical_scene(n, speed, material)), warn=False)
     discretise(grid, exponents[0], 1.0)  # a bad grid fails here
     kind = "physical-bounce" if bounce else "physical"
     sweep_settings = {"kind": kind, "n": exponents, "V0": speeds, "material": material}
