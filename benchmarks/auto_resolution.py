@@ -2,7 +2,7 @@
 
 On cells of the map (n = 2, 3, 6 x St = 1e2, 1e3, 1e4) and for requested accuracies of 1 % and
 3 %, the bubble volume of the automatic configuration and of the default one (200 clustered
-cells, rtol = atol = 1e-5) against a reference (400 cells, rtol = atol = 1e-7), with the wall
+cells, Rodas4 at rtol = atol = 1e-6) against a reference (400 cells, rtol = atol = 1e-7), with the wall
 time of each after compilation. Also the dry shortcut: where ``uses_dry_shortcut`` says yes
 for t_end at 1 %, the dry t_end against the reference's.
 
@@ -79,7 +79,7 @@ def main(argv=None) -> int:
                   label=f"auto, requested {accuracy:g}")
         ax.axhline(accuracy, color="0.7", ls=":", lw=0.8)
     ax.loglog([r["default"]["wall_s"] for r in rows], [max(r["default_error"], 1e-7) for r in rows], "k^", mfc="none",
-              label="default (200 cells, 1e-5)")
+              label=f"default ({ehl_jax.GridConfig().n_cells} cells, {ehl_jax.SolverConfig().rtol:g})")
     ax.set(xlabel="wall time after compilation [s]", ylabel="bubble volume error against 400 cells, 1e-7",
            title=f"automatic resolution: {met}/{len(rows)} meet the request")
     ax.legend(fontsize=7)

@@ -23,7 +23,7 @@ def test_rules_grow_with_stokes_and_accuracy():
     assert cells[0] < cells[1] < cells[2] and all(c % 8 == 0 for c in cells)
     coarse, fine = auto_resolution(2.0, 1000.0, 0.05), auto_resolution(2.0, 1000.0, 0.001)
     assert coarse[0].n_cells < fine[0].n_cells and coarse[1].rtol >= fine[1].rtol
-    assert 1e-7 <= fine[1].rtol <= coarse[1].rtol <= 1e-4
+    assert 1e-7 <= fine[1].rtol <= coarse[1].rtol <= 1e-6  # the clip: Rodas4's safe range
     for bad in (0.0, 1.5, float("nan")):
         with pytest.raises(ValueError, match="accuracy"):
             auto_resolution(2.0, 1000.0, bad)
