@@ -16,6 +16,7 @@ import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optimistix as optx
 
 from . import _aot
@@ -147,10 +148,19 @@ def _status(result, event_mask) -> jax.Array:
 _TRACED_FIELDS = ("rtol", "atol", "dt0", "dtmin", "t_max", "initial_position", "contact_floor", "pcoeff", "icoeff")
 
 
+def _float64(value):
+    """A float64 array of a Python or NumPy number; a traced or JAX value passes through as float64."""
+    if isinstance(value, (int, float, np.floating, np.integer, np.ndarray)):
+        return np.asarray(value, dtype=np.float64)
+    return jnp.asarray(value, dtype=jnp.float64)
+
+
 def traced_config(config: SolverConfig) -> SolverConfig:
     """The config with its float fields as float64 arrays: under filter_jit they are then
-    traced, not static, so a new tolerance reuses the compiled solve instead of recompiling."""
-    values = tuple(jnp.asarray(getattr(config, name), dtype=jnp.float64) for name in _TRACED_FIELDS)
+    traced, not static, so a new tolerance reuses the compiled solve instead of recompiling.
+    NumPy arrays: filter_jit traces them alike, and they cost no device dispatch each (jnp
+    arrays did: about 0.2 ms a field, 2 ms of a 5 ms run at 50 cells)."""
+    values = tuple(_float64(getattr(config, name)) for name in _TRACED_FIELDS)
     return eqx.tree_at(lambda c: tuple(getattr(c, name) for name in _TRACED_FIELDS), config, values)
 
 

@@ -42,8 +42,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cells", type=int, default=64, help="cells (default 64)")
     p.add_argument("--cap", type=float, default=100e3, help="peak-pressure cap [Pa] at every speed (default 100e3)")
     p.add_argument("--speeds", default="0.05,0.1,0.2", help="design speeds [m/s] (default 0.05,0.1,0.2)")
-    p.add_argument("--check-speeds", default="0.04,0.05,0.07,0.1,0.14,0.2,0.25",
-                   help="speeds [m/s] of the re-run of both designs")
+    p.add_argument("--check-speeds", default="0.03,0.04,0.05,0.07,0.1,0.12,0.14,0.2,0.25,0.3",
+                   help="speeds [m/s] of the re-run of both designs (default: 10 speeds, 0.03-0.3)")
+    p.add_argument("--recheck", action="store_true",
+                   help="no optimisation: re-run the designs of OUT/p3.json at the check speeds, on the run's grid "
+                        "and on --verify-cells cells at rtol 1e-7, and rewrite p3.json and p3.png")
+    p.add_argument("--verify-cells", type=int, default=400, help="cells of the fine re-run (default 400)")
     p.add_argument("--weights", type=int, default=16, help="Bernstein weights of the free form (default 16)")
     p.add_argument("--maxiter", type=int, default=60, help="SLSQP iterations (default 60)")
     return p
@@ -114,17 +118,50 @@ def solve(design, probs, maxiter, epigraph: bool) -> dict:
     return record
 
 
-def recheck(design, x, speeds, grid) -> list:
-    """Bubble volume and peak pressure of design x at each speed, each on its own grid."""
+def recheck(design, x, speeds, grid, config=None) -> list:
+    """Bubble volume and peak pressure of design x at each speed, each on its own grid (one
+    forward run each: the observables record of ``ehl_jax.simulate``, the quantities the
+    optimiser's objective and constraint are)."""
     rows = []
     for v in speeds:
         scene = design.scene(np.asarray(x, float), common.water_scene(v))
-        bubble, pressure = ehl_jax.value_and_grad_many(("bubble_volume_physical", "p_peak_physical"), scene,
-                                                       design.wrt(), grid=grid)
-        rows.append({"speed": v, "bubble_m3": float(bubble.value), "p_peak_Pa": float(pressure.value),
+        run = ehl_jax.simulate(scene, grid=grid, config=config)
+        obs = run.observables
+        rows.append({"speed": v, "bubble_m3": float(obs.bubble_volume_physical), "p_peak_Pa": float(obs.p_peak_physical),
                      "stokes": float(ehl_jax.scales(scene).stokes), "phi": float(ehl_jax.quasi_static_phi(scene)),
-                     "status": bubble.status})
+                     "status": run.status})
     return rows
+
+
+def summarise_check(rec: dict, rows: list, speeds, suffix: str = "") -> None:
+    """The worst bubble and peak pressure over the check speeds into the design's record."""
+    rec["check" + suffix] = rows
+    rec["worst_bubble_m3" + suffix] = max(r["bubble_m3"] for r in rows)
+    rec["worst_p_peak_Pa" + suffix] = max(r["p_peak_Pa"] for r in rows)
+    rec["worst_p_peak_in_design_speeds_Pa" + suffix] = max(
+        r["p_peak_Pa"] for r in rows if min(speeds) <= r["speed"] <= max(speeds))
+
+
+def recheck_only(args, out: Path, checks) -> int:
+    """--recheck: the designs of p3.json re-run over ``checks``, on the run's grid and finer."""
+    result = common.read_json(out / "p3.json")
+    grid, _ = numerics(result["cells"])
+    fine_grid, fine_config = numerics(args.verify_cells, True, 1e-7, 1e-7)
+    result["check_speeds"] = checks
+    result["verify_cells"] = args.verify_cells
+    t = time.perf_counter()
+    for label, design in (("power_law", common.power_law()), ("free_form", common.free_form(args.weights))):
+        for key in ("robust", "middle_speed"):
+            rec = result["designs"][label][key]
+            summarise_check(rec, recheck(design, rec["x"], checks, grid), result["speeds"])
+            summarise_check(rec, recheck(design, rec["x"], checks, fine_grid, fine_config), result["speeds"], "_fine")
+            print(f"{label} {key}: worst bubble {rec['worst_bubble_m3']:.4g} m^3 ({result['cells']} cells), "
+                  f"{rec['worst_bubble_m3_fine']:.4g} ({args.verify_cells}); worst p_peak {rec['worst_p_peak_Pa']:.4g} "
+                  f"Pa, {rec['worst_p_peak_Pa_fine']:.4g}", flush=True)
+    result["recheck_wall_s"] = time.perf_counter() - t
+    common.write_json(out / "p3.json", result)
+    plot(result, out / "p3.png")
+    return 0
 
 
 def main(argv=None) -> int:
@@ -136,6 +173,8 @@ def main(argv=None) -> int:
     speeds = [float(v) for v in args.speeds.split(",")]
     checks = [float(v) for v in args.check_speeds.split(",")]
     grid, config = numerics(args.cells)
+    if args.recheck:
+        return recheck_only(args, out, checks)
     middle = speeds[len(speeds) // 2]
     result = {"cap_Pa": args.cap, "speeds": speeds, "check_speeds": checks, "cells": args.cells, "designs": {}}
     for label, design in (("power_law", common.power_law()), ("free_form", common.free_form(args.weights))):
@@ -144,11 +183,7 @@ def main(argv=None) -> int:
         single = solve(design, problems(design, [middle], args.cap, grid, config), args.maxiter, epigraph=False)
         entry = {"robust": robust, "middle_speed": single}
         for key, rec in (("robust", robust), ("middle_speed", single)):
-            rows = recheck(design, rec["x"], checks, grid)
-            rec["check"] = rows
-            rec["worst_bubble_m3"] = max(r["bubble_m3"] for r in rows)
-            rec["worst_p_peak_Pa"] = max(r["p_peak_Pa"] for r in rows)
-            rec["worst_p_peak_in_design_speeds_Pa"] = max(r["p_peak_Pa"] for r in rows if min(speeds) <= r["speed"] <= max(speeds))
+            summarise_check(rec, recheck(design, rec["x"], checks, grid), speeds)
         entry["wall_s"] = time.perf_counter() - t
         result["designs"][label] = entry
         print(f"{label}: robust x={np.round(robust['x'], 4).tolist()} worst bubble {robust['worst_bubble_m3']:.4g} "
@@ -172,6 +207,10 @@ def plot(result, path) -> None:
             v = [r["speed"] for r in rows]
             ax.plot(v, [r["bubble_m3"] for r in rows], style, ms=3, color=f"C{i}", label=f"{label}, {key}")
             bx.plot(v, [r["p_peak_Pa"] / 1e3 for r in rows], style, ms=3, color=f"C{i}", label=f"{label}, {key}")
+            fine = entry[key].get("check_fine")
+            if fine:
+                ax.plot([r["speed"] for r in fine], [r["bubble_m3"] for r in fine], "x", ms=4, color=f"C{i}")
+                bx.plot([r["speed"] for r in fine], [r["p_peak_Pa"] / 1e3 for r in fine], "x", ms=4, color=f"C{i}")
     bx.axhline(result["cap_Pa"] / 1e3, color="k", lw=0.8, ls=":")
     for a in (ax, bx):
         a.set_xscale("log")
@@ -180,7 +219,9 @@ def plot(result, path) -> None:
     ax.set_ylabel("bubble volume [m$^3$]")
     bx.set_ylabel("peak pressure [kPa]")
     ax.legend(fontsize=7)
-    fig.suptitle("P3: robust over the approach speed (water; shaded: the design speeds)", fontsize=9)
+    fine = f"; x: {result['verify_cells']} cells" if result.get("verify_cells") else ""
+    fig.suptitle(f"P3: robust over the approach speed (water; shaded: the design speeds; lines: {result['cells']} cells{fine})",
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
