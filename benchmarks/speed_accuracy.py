@@ -90,12 +90,23 @@ def _errors(values: dict, reference: dict) -> dict:
     return out
 
 
-def run_ours(n, stokes, cells, clustered, solver, tol, max_steps=4096) -> dict:
+def _best_of(repeats, first_wall, fn):
+    """(last result, least wall time) over up to ``repeats`` timed calls; a run of over 2 s is
+    timed once (its noise is small against its length)."""
+    result, wall = timed(fn)
+    for _ in range(repeats - 1 if first_wall < 2.0 else 0):
+        result, again = timed(fn)
+        wall = min(wall, again)
+    return result, wall
+
+
+def run_ours(n, stokes, cells, clustered, solver, tol, max_steps=4096, repeats=1) -> dict:
     grid = ehl_jax.GridConfig(n_cells=cells, clustered=clustered)
     config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(solver), rtol=tol, atol=tol, max_steps=max_steps)
     model = ehl_jax.discretise(grid, n, stokes)
     _, first = timed(lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model))
-    result, wall = timed(lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, model=model))
+    result, wall = _best_of(repeats, first, lambda: ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid,
+                                                                                    model=model))
     return {"method": "ehl_jax", "solver": solver, "cells": cells, "clustered": clustered, "tol": tol,
             "wall_s": wall, "compile_s": max(first - wall, 0.0), "status": result.status,
             "steps": result.steps_accepted + result.steps_rejected,
@@ -113,10 +124,14 @@ def run_paper(n, stokes, cells, dt) -> dict:
             **{q: float(getattr(result, q)) if result.ok else None for q in QUANTITIES}}
 
 
-def run_radau(n, stokes, cells, tol) -> dict:
+def run_radau(n, stokes, cells, tol, repeats=1) -> dict:
     model = ehl_jax.discretise(ehl_jax.GridConfig(n_cells=cells), n, stokes)
     problem = problem_from_ehl_jax(n, stokes, cells, model=model)
     res = solve_radau(problem, rtol=tol, atol=tol)
+    best = res.wall_s
+    for _ in range(repeats - 1 if best < 2.0 else 0):
+        best = min(best, solve_radau(problem, rtol=tol, atol=tol).wall_s)
+    res.wall_s = best
     ok = res.status in ("rebound", "contact")
     values = {"bubble_volume": res.bubble_volume, "h_min": res.h_min, "t_end": res.t_end}
     return {"method": "radau", "solver": "scipy Radau", "cells": cells, "clustered": True, "tol": tol,
@@ -301,7 +316,7 @@ def plot_solvers(cases: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def compare_solvers(out: Path, solvers, cells_list, tols, log) -> int:
+def compare_solvers(out: Path, solvers, cells_list, tols, log, repeats: int = 3) -> int:
     """The named solvers beside Kvaerno5 and Radau, all timed in this process (see the module
     docstring); references and the paper's scheme rows from the earlier speed_accuracy.json."""
     from _machine import pin_one_core
@@ -327,9 +342,9 @@ def compare_solvers(out: Path, solvers, cells_list, tols, log) -> int:
         for cells in cells_list:
             for solver in ("kvaerno5", *solvers):
                 for tol in tols:
-                    add(run_ours(n, stokes, cells, True, solver, tol))
+                    add(run_ours(n, stokes, cells, True, solver, tol, repeats=repeats))
             for tol in tols:
-                add(run_radau(n, stokes, cells, tol))
+                add(run_radau(n, stokes, cells, tol, repeats=repeats))
         for row in case["rows"]:
             if row["method"] == "paper_scheme":
                 rows.append(dict(row, earlier_run=True))
@@ -347,8 +362,9 @@ def compare_solvers(out: Path, solvers, cells_list, tols, log) -> int:
     data = {"preset": "solvers", "machine": info, "pinned_core": core, "cases": cases, "solvers": ["kvaerno5", *solvers],
             "cells": list(cells_list), "tols": list(tols), "wall_s": time.perf_counter() - started,
             "load_average_at_end": os.getloadavg() if hasattr(os, "getloadavg") else None,
-            "notes": ["every ehl_jax and Radau row timed in this process on one pinned core (best of one run after "
-                      "compilation); paper_scheme rows copied from the earlier speed_accuracy.json (timed then)",
+            "repeats": repeats,
+            "notes": [f"every ehl_jax and Radau row timed in this process on one pinned core (best of {repeats} runs "
+                      "after compilation, one run where it takes over 2 s); paper_scheme rows copied from the earlier speed_accuracy.json (timed then)",
                       "references: those of speed_accuracy.json (Kvaerno5, rtol = atol = 1e-7, N = 800 for n = 2, "
                       "400 for n = 6)",
                       "the machine is shared (2 cores, other jobs): see the load averages"]}
@@ -363,6 +379,7 @@ def main(argv=None) -> int:
     parser.add_argument("--solvers", nargs="+", metavar="NAME",
                         help="compare these solvers (ehl_jax.SOLVER_NAMES) with Kvaerno5 and Radau in one process")
     parser.add_argument("--solver-cells", type=int, nargs="+", default=(50, 100, 200, 400), metavar="N")
+    parser.add_argument("--repeats", type=int, default=3, help="with --solvers: timed runs per row, the least kept")
     parser.add_argument("--add-radau-cells", type=int, nargs="*", metavar="N",
                         help="add Radau runs on these grids to the JSON in --out (same references) and redo the fronts")
     args = parser.parse_args(argv)
@@ -373,7 +390,7 @@ def main(argv=None) -> int:
         return add_radau(out, args.add_radau_cells, preset["radau_tols"])
     if args.solvers:
         return compare_solvers(out, args.solvers, args.solver_cells, (1e-3, 1e-4, 1e-5, 1e-6),
-                               lambda s: print(s, flush=True))
+                               lambda s: print(s, flush=True), repeats=args.repeats)
     started = time.perf_counter()
     cases = [run_case(n, stokes, preset, lambda s: print(s, flush=True)) for n, stokes in preset["cases"]]
     _print_speedups(cases)
