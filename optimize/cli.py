@@ -32,9 +32,11 @@ from pathlib import Path
 
 __all__ = ["main", "build_parser"]
 
-# Literal copies of optimize.objectives.OBJECTIVE_NAMES, optimize.loop.OPTIMIZER_NAMES and
-# ehl_jax.scenes.DEFAULTS (a test checks that they are equal), so that the parser imports no JAX.
+# Literal copies of optimize.objectives.OBJECTIVE_NAMES, optimize.loop.OPTIMIZER_NAMES,
+# ehl_jax.scenes.DEFAULTS and ehl_jax._films.FLUIDS (tests check that they are equal), so that the
+# parser imports no JAX.
 OBJECTIVE_NAMES = ("bubble", "contact", "combined")
+FLUID_NAMES = ("air", "water", "glycerol", "silicone-oil")
 OPTIMIZER_NAMES = ("adam", "lbfgs")
 DEFAULTS = dict(radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscosity=1.81e-5, approach_speed=0.05)
 
@@ -95,7 +97,12 @@ def build_parser() -> argparse.ArgumentParser:
     scene = p.add_argument_group("scene (SI; default: the elastomer hemisphere in air)")
     scene.add_argument("--mass", type=float, default=None, help="mass [kg] (default (2/3) pi rho R^3)")
     scene.add_argument("--e-star", type=float, default=None, help="E* [Pa] (default E/(1 - nu^2), E = 1.1 MPa)")
-    scene.add_argument("--eta", type=float, default=DEFAULTS["viscosity"], help="film viscosity [Pa s] (default air)")
+    scene.add_argument("--fluid", choices=FLUID_NAMES, default=None,
+                       help="the film fluid at 20 C: its viscosity (unless --eta) and the model-validity check of the "
+                            "start scene (phi, P/p_atm, Kn at the neck; a warning where the incompressible film the "
+                            "optimiser uses does not hold) (default air)")
+    scene.add_argument("--eta", type=float, default=None,
+                       help="film viscosity [Pa s]; overrides the --fluid's (default the fluid's, air: 1.81e-5)")
     scene.add_argument("--V", type=float, default=None, help="approach speed V0 [m/s] (default 0.05)")
     scene.add_argument("--c-over-v", type=float, default=None,
                        help="the paper's comparison: m = rho R^3 and V0 = c/(c/V0), c = sqrt(E*/rho) "
@@ -282,7 +289,7 @@ def _scene(args, radius):
     from .scene import default_scene, soft_scene
 
     common = dict(n=args.n, radius=radius or DEFAULTS["radius"], poisson=args.poisson, density=args.density,
-                  viscosity=args.eta)
+                  viscosity=_viscosity(args))
     if args.c_over_v is not None:
         if args.V is not None or args.mass is not None:
             raise ValueError("--c-over-v: sets V0 and m itself; not with --V or --mass")
@@ -311,7 +318,8 @@ def _check_loop(args) -> None:
 
     # a config file's values bypass argparse's types and choices: check them here
     for flag, value, allowed in (("--family", args.family, FAMILIES), ("--optimizer", args.optimizer, OPTIMIZER_NAMES),
-                                 ("--objective", args.objective, OBJECTIVE_NAMES)):
+                                 ("--objective", args.objective, OBJECTIVE_NAMES),
+                                 ("--fluid", args.fluid or "air", FLUID_NAMES)):
         if value not in allowed:
             raise ValueError(f"{flag}={value!r}: allowed are {', '.join(allowed)}")
     check_in_range("--n-max", args.n_max, *N_RANGE, closed=(True, True))
@@ -383,6 +391,57 @@ def _setup(args):
     return design, objective, scene, grid, config, constraints
 
 
+def _viscosity(args) -> float:
+    """eta [Pa s]: --eta where given (it overrides the --fluid's, as in ``ehl-jax simulate``),
+    else the --fluid's (ehl_jax._films.FLUIDS; air by default)."""
+    if args.eta is not None:
+        return args.eta
+    from ehl_jax._films import FLUIDS
+
+    return FLUIDS[args.fluid or "air"].viscosity
+
+
+def _validity(args, scene) -> tuple[str, list[str]]:
+    """The fluid line and the model-validity warnings of the start scene (docs/model.md
+    section 21), from its groups alone (no run): the film chooser (``choose_film`` at accuracy
+    0.01) for the --fluid (air when neither --fluid nor --eta is given; with --eta alone a gas or a
+    liquid by the viscosity, without a mean free path) and the solid's phi^(6/5). The optimiser's
+    film is the incompressible one: a warning with the numbers where the chooser wants another."""
+    from ehl_jax._films import FLUIDS, Fluid
+    from ehl_jax._model_choice import choose_film, solid_inertia
+    from ehl_jax._simulate import GAS_VISCOSITY
+
+    eta = float(scene.viscosity)
+    name = args.fluid or ("air" if args.eta is None else None)
+    if name is None:
+        fluid, what = Fluid(eta, eta < GAS_VISCOSITY), f"--eta {eta:g} Pa s"
+    else:
+        known = FLUIDS[name]
+        fluid = Fluid(eta, known.gas, known.mean_free_path, known.cavitation_pressure)
+        what = f"--fluid {name}" if args.fluid else "the default fluid air"
+    choice = choose_film(scene, fluid)
+    groups = choice.groups
+    numbers = [f"P/p_atm={groups['pressure_over_ambient']:.3g}"]
+    if "phi" in groups:
+        numbers.insert(0, f"phi={groups['phi']:.3g}")
+    if fluid.gas and fluid.mean_free_path is not None:
+        numbers.append(f"Kn~{groups['knudsen_estimate']:.3g} at the neck")
+    source = "" if args.eta is None or name is None else f", eta from --eta (the fluid's {FLUIDS[name].viscosity:g})"
+    kind = "gas" if fluid.gas else "liquid"
+    label = f"{name} ({kind}, " if name else f"unnamed {kind} (by --eta, "
+    line = (f"fluid: {label}eta={eta:.4g} Pa s{source}): {', '.join(numbers)}; "
+            f"film model it needs: {choice.film}" + (f" ({choice.slip} slip)" if choice.film == "gas" else ""))
+    warns = []
+    if choice.film != "incompressible":
+        warns.append(f"{what}: the scene leaves the incompressible film the optimiser uses "
+                     f"(docs/model.md section 21): {choice.reason}")
+    if scene.density is not None:
+        solid = solid_inertia(scene)
+        if solid["level"] != "negligible":
+            warns.append(f"--density {float(scene.density):g}: {solid['message']}")
+    return line, warns
+
+
 def _describe(scene) -> str:
     import ehl_jax
 
@@ -448,6 +507,10 @@ def main(argv=None) -> int:
             else:
                 design, objective, scene, grid, config, constraints = _setup(args)
                 print(_describe(scene))
+                line, warns = _validity(args, scene)
+                print(line)
+                for text in warns:
+                    print(f"warning: {text}", file=sys.stderr)
                 if _profile_kind(args)[0] == "two-power":
                     start = design.to_physical(design.initial(scene), scene)
                     print(f"family: two-power through the normalisation point, n1 >= {design.n_min:g}; "

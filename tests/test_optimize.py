@@ -206,3 +206,51 @@ def test_resume_restores_every_setting_exactly(tmp_path):
     saved = json.loads((tmp_path / "cut" / "config.json").read_text())["numerics"]
     assert saved["grid"]["outer_gap"] == 250.0 and saved["solver"]["t_max"] == 20.0 and saved["solver"]["dt0"] == 2e-4
     assert saved["solver"]["adjoint"] == {"name": "ForwardMode"}
+
+
+def test_cli_fluid_names_are_the_fluid_table():
+    from ehl_jax._films import FLUIDS
+    from optimize import cli
+
+    assert cli.FLUID_NAMES == tuple(FLUIDS)
+
+
+@pytest.mark.parametrize("argv, flag", [(["--fluid", "oil"], "--fluid"), (["--fluid", "mercury"], "--fluid")])
+def test_cli_unknown_fluid_refused_before_any_folder(argv, flag, tmp_path):
+    out = tmp_path / "run"
+    code, _, err = _cli(argv + ["--out", str(out), "--steps", "0"])
+    assert code == 2 and flag in err and "invalid choice" in err
+    assert len([line for line in err.splitlines() if line.startswith("error:")]) == 1
+    assert not out.exists()
+
+
+def test_cli_unknown_fluid_in_config_refused(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('fluid = "oil"\n')
+    out = tmp_path / "run"
+    code, _, err = _cli(["--config", str(cfg), "--out", str(out), "--steps", "0"])
+    lines = [line for line in err.splitlines() if line.startswith("error:")]
+    assert code == 2 and len(lines) == 1 and "--fluid='oil'" in lines[0] and "water" in lines[0]
+    assert not out.exists()
+
+
+def test_cli_fluid_sets_eta_and_warns_with_the_numbers():
+    """--fluid sets eta unless --eta is given (--eta wins); the validity check of the start scene
+    is the film chooser's (no run): the default air scene leaves the incompressible film (P/p_atm
+    and Kn named), the pad in water at 0.1 m/s does not."""
+    from ehl_jax._films import FLUIDS
+    from optimize import cli
+
+    def scene_and_check(argv):
+        args = cli.build_parser().parse_args(argv)
+        scene = cli._scene(args, 7.1e-3)
+        return scene, cli._validity(args, scene)
+
+    scene, (line, warns) = scene_and_check(["--fluid", "water", "--V", "0.1"])
+    assert float(scene.viscosity) == FLUIDS["water"].viscosity and warns == []
+    assert "water" in line and "phi=" in line and "incompressible" in line
+    scene, (line, warns) = scene_and_check([])  # the default: air
+    assert float(scene.viscosity) == FLUIDS["air"].viscosity
+    assert len(warns) == 1 and "P/p_atm" in warns[0] and "Kn" in warns[0] and "Kn~" in line
+    scene, (line, warns) = scene_and_check(["--fluid", "water", "--eta", "2e-3"])
+    assert float(scene.viscosity) == 2e-3 and "eta from --eta" in line
