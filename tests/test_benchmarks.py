@@ -37,6 +37,7 @@ SCRIPTS = {
     "neck_resolution": "neck_resolution_quick.json",
     "film_models": "film_models_quick.json",
     "film_choice": "film_choice_quick.json",
+    "design_cost": "design_cost.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -57,7 +58,7 @@ def _load(name):
 # quick presets over about a minute on the 2-core machine: in the slow run (pytest -m slow)
 SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "bounce_energy",
         "gradient_solvers", "cost", "executor", "stability", "forward",
-        "cold_start", "neck_resolution", "film_models", "chord", "film_choice"}
+        "cold_start", "neck_resolution", "film_models", "chord", "film_choice", "design_cost"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SCRIPTS)])
