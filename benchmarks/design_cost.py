@@ -205,8 +205,8 @@ def row(parameters: int, cells: int, repeats: int, iteration: bool) -> list[dict
         r["load_average"] = list(os.getloadavg())
         rows.append(r)
     # the two modes must give the same gradient (the same discrete solve differentiated two ways)
-    agreement = max(float(np.max(np.abs(grads["forward"][i] - grads["reverse"][i])) / max(np.max(np.abs(grads["forward"][i])), 1e-300))
-                    for i in range(len(OUTPUTS)))
+    agreement = max(float(np.max(np.abs(f - r)) / max(np.max(np.abs(f)), 1e-300))
+                    for f, r in zip(grads["forward"], grads["reverse"]))
     for r in rows:
         r["modes_relative_difference"] = agreement
     return rows
