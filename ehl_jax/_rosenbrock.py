@@ -38,13 +38,15 @@ from collections.abc import Callable
 from typing import ClassVar, NamedTuple
 
 import diffrax as dfx
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 import numpy as np
 from jax.flatten_util import ravel_pytree
+from jaxtyping import Array, Float, Int, PyTree
 
-__all__ = ["RosenbrockTableau", "AbstractRosenbrock", "Rodas4", "Rodas5P"]
+__all__ = ["RosenbrockTableau", "AbstractRosenbrock", "Rodas4", "Rodas5P", "Ros34PW2", "WState"]
 
 
 @jax.custom_jvp
@@ -152,6 +154,38 @@ _RODAS5P = _stiffly_accurate(
 )
 
 
+def _from_standard(gamma, alpha, gamma_ij, b, b_hat):
+    """Tableau of a method given in the standard form k_i = h f(y0 + sum_j alpha_ij k_j) + h J
+    sum_j gamma_ij k_j (gamma_ii = gamma), y1 = y0 + sum b_i k_i, embedded sum b_hat_i k_i:
+    with U = Gamma k, a = alpha Gamma^-1, c = -Gamma^-1 (strictly lower), m = b Gamma^-1,
+    e = (b - b_hat) Gamma^-1, stage times the row sums of alpha, d the row sums of Gamma
+    (Hairer & Wanner 1996, section IV.7)."""
+    alpha, b, b_hat = np.asarray(alpha, float), np.asarray(b, float), np.asarray(b_hat, float)
+    big_gamma = np.asarray(gamma_ij, float) + gamma * np.eye(len(b))
+    inverse = np.linalg.inv(big_gamma)
+    return RosenbrockTableau(float(gamma), alpha @ inverse, np.tril(-inverse, -1), alpha.sum(axis=1),
+                             big_gamma.sum(axis=1), b @ inverse, (b - b_hat) @ inverse)
+
+
+# ROS34PW2 (J. Rang and L. Angermann, "New Rosenbrock W-methods of order 3 for partial
+# differential algebraic equations of index 1", BIT Numer. Math. 45, 761 (2005)): order 3(2),
+# 4 stages, gamma = 0.435866521508459, stiffly accurate, L-stable (with W = J), and a W-method:
+# its order conditions hold for any matrix W in place of J.
+_ROS34PW2 = _from_standard(
+    4.3586652150845900e-01,
+    alpha=((0.0, 0.0, 0.0, 0.0),
+           (8.7173304301691801e-01, 0.0, 0.0, 0.0),
+           (8.4457060015369423e-01, -1.1299064236484185e-01, 0.0, 0.0),
+           (0.0, 0.0, 1.0, 0.0)),
+    gamma_ij=((0.0, 0.0, 0.0, 0.0),
+              (-8.7173304301691801e-01, 0.0, 0.0, 0.0),
+              (-9.0338057013044082e-01, 5.4180672388095326e-02, 0.0, 0.0),
+              (2.4212380706095346e-01, -1.2232505839045147e+00, 5.4526025533510214e-01, 0.0)),
+    b=(2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00, 4.3586652150845900e-01),
+    b_hat=(3.7810903145819369e-01, -9.6042292212423178e-02, 0.5, 2.1793326075422950e-01),
+)
+
+
 class AbstractRosenbrock(dfx.AbstractAdaptiveSolver):
     """A stiffly accurate Rosenbrock method on an ``ODETerm`` (see the module docstring).
 
@@ -197,11 +231,22 @@ class AbstractRosenbrock(dfx.AbstractAdaptiveSolver):
         return jnp.asarray(self.jacobian(t0, unravel(y_flat), args))
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
-        tab = self.tableau
-        s = len(tab.alpha)
         f0_tree = solver_state
         if made_jump is not False:
             f0_tree = jax.lax.cond(made_jump, lambda: terms.vf(t0, y0, args), lambda: solver_state)
+        y0_flat, unravel = ravel_pytree(y0)
+        h = jnp.asarray(t1 - t0, y0_flat.dtype)
+        jac = self._jacobian_matrix(terms, t0, y0_flat, unravel, args)
+        matrix = jnp.eye(y0_flat.size, dtype=y0_flat.dtype) - (h * self.tableau.gamma) * jac
+        lu = jax.tree_util.tree_map(jax.lax.stop_gradient, jsl.lu_factor(matrix))
+        y1, err, dense_info, f1_tree = self._stages(terms, t0, t1, y0, args, f0_tree, matrix, lu)
+        return y1, err, dense_info, f1_tree, dfx.RESULTS.successful
+
+    def _stages(self, terms, t0, t1, y0, args, f0_tree, matrix, lu):
+        """The s stages of one step with the given matrix (I - h gamma J, or I - h gamma W for a
+        W-method) and its LU factors: (y1, error estimate, dense info, f(t1, y1))."""
+        tab = self.tableau
+        s = len(tab.alpha)
         y0_flat, unravel = ravel_pytree(y0)
         dtype = y0_flat.dtype
         f0 = ravel_pytree(f0_tree)[0]
@@ -213,10 +258,7 @@ class AbstractRosenbrock(dfx.AbstractAdaptiveSolver):
 
         # df/dt at (t0, y0): a symbolic zero (no work) when the field does not depend on t
         _, f_t = jax.jvp(lambda t: flat_field(t, y0_flat), (t0a,), (jnp.ones((), dtype),))
-        jac = self._jacobian_matrix(terms, t0, y0_flat, unravel, args)
         hg = h * tab.gamma
-        matrix = jnp.eye(y0_flat.size, dtype=dtype) - hg * jac
-        lu = jax.tree_util.tree_map(jax.lax.stop_gradient, jsl.lu_factor(matrix))
         stages = []
         for i in range(s):
             if i == 0:
@@ -228,7 +270,7 @@ class AbstractRosenbrock(dfx.AbstractAdaptiveSolver):
             if tab.d[i] != 0.0:
                 rhs = rhs + (float(tab.d[i]) * h) * f_t
             if i > 0:
-                rhs = rhs + sum(float(tab.c[i, j]) * stages[j] for j in range(i)) / h
+                rhs = rhs + sum(float(tab.c[i, j]) * stages[j] for j in range(i) if tab.c[i, j] != 0.0) / h
             stages.append(_stage_solve(matrix, lu, hg * rhs))
         y1_flat = y0_flat + sum(float(tab.m[j]) * stages[j] for j in range(s) if tab.m[j] != 0.0)
         err_flat = sum(float(tab.e[j]) * stages[j] for j in range(s) if tab.e[j] != 0.0)
@@ -239,7 +281,7 @@ class AbstractRosenbrock(dfx.AbstractAdaptiveSolver):
         f1_tree = terms.vf(t1, y1, args)
         f1 = ravel_pytree(f1_tree)[0]
         dense_info = dict(y0=y0, y1=y1, k0=unravel(h * f0), k1=unravel(h * f1))
-        return y1, unravel(err_flat), dense_info, f1_tree, dfx.RESULTS.successful
+        return y1, unravel(err_flat), dense_info, f1_tree
 
 
 class Rodas4(AbstractRosenbrock):
@@ -258,3 +300,72 @@ class Rodas5P(AbstractRosenbrock):
 
     tableau: ClassVar[RosenbrockTableau] = _RODAS5P
     method_order: ClassVar[int] = 5
+
+
+class WState(eqx.Module):
+    """State of a W-method between steps: f(t0, y0), the matrix I - h_f gamma J(y_f) factored at
+    the last refactorisation (h_f, y_f: that step's size and start), its LU factors, the steps
+    since then and the factorisations so far (on accepted steps: a rejected step's state is
+    discarded, so a factorisation made on a rejected attempt is not counted)."""
+
+    f0: PyTree
+    matrix: Float[Array, "state state"]
+    lu: Float[Array, "state state"]
+    pivots: Int[Array, " state"]
+    h_factored: Float[Array, ""]
+    age: Int[Array, ""]
+    factorisations: Int[Array, ""]
+
+
+class Ros34PW2(AbstractRosenbrock):
+    """ROS34PW2 of Rang and Angermann (BIT 45, 761, 2005) as a W-method that keeps its LU: order
+    3 with an embedded order-2 estimate, 4 stages, gamma = 0.435866521508459, stiffly accurate,
+    L-stable when W = J. Its order conditions hold for any W, so a step may reuse the factors of
+    I - h_f gamma J_f from an earlier step of size h_f: that matrix is I - h gamma W with
+    W = J_f h_f / h, exact for the method. The Jacobian is rebuilt and refactored only when
+    |h / h_f - 1| > ``reuse_band``, after ``max_reuse`` steps on one factorisation, or after a jump
+    (docs/model.md section 14); ``max_reuse = 0`` refactors every step (a plain Rosenbrock method).
+    Third-order Hermite dense output. Autonomous fields only keep the W order (the f_t term is
+    exact, not approximated); the EHL field is autonomous."""
+
+    reuse_band: float = 0.25
+    max_reuse: int = eqx.field(static=True, default=8)
+
+    tableau: ClassVar[RosenbrockTableau] = _ROS34PW2
+    method_order: ClassVar[int] = 3
+
+    def init(self, terms, t0, t1, y0, args):
+        del t1
+        f0 = terms.vf(t0, y0, args)
+        size = ravel_pytree(y0)[0].size
+        dtype = ravel_pytree(y0)[0].dtype
+        empty = jnp.zeros((size, size), dtype)
+        # age past max_reuse: the first step factors
+        return WState(f0, empty, empty, jnp.zeros((size,), jnp.int32), jnp.zeros((), dtype),
+                      jnp.asarray(self.max_reuse, jnp.int32), jnp.zeros((), jnp.int32))
+
+    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
+        state = solver_state
+        f0_tree = state.f0
+        if made_jump is not False:
+            f0_tree = jax.lax.cond(made_jump, lambda: terms.vf(t0, y0, args), lambda: state.f0)
+        y0_flat, unravel = ravel_pytree(y0)
+        h = jnp.asarray(t1 - t0, y0_flat.dtype)
+        ratio = jax.lax.stop_gradient(h / jnp.where(state.h_factored == 0, 1.0, state.h_factored))
+        stale = (state.age >= self.max_reuse) | (jnp.abs(ratio - 1.0) > self.reuse_band) | (state.h_factored == 0)
+        if made_jump is not False:
+            stale = stale | made_jump
+
+        def refactor():
+            jac = self._jacobian_matrix(terms, t0, y0_flat, unravel, args)
+            matrix = jnp.eye(y0_flat.size, dtype=y0_flat.dtype) - (h * self.tableau.gamma) * jac
+            lu, pivots = jax.tree_util.tree_map(jax.lax.stop_gradient, jsl.lu_factor(matrix))
+            return matrix, lu, pivots, h, jnp.zeros((), jnp.int32), state.factorisations + 1
+
+        def reuse():
+            return state.matrix, state.lu, state.pivots, state.h_factored, state.age + 1, state.factorisations
+
+        matrix, lu, pivots, h_factored, age, count = jax.lax.cond(stale, refactor, reuse)
+        y1, err, dense_info, f1_tree = self._stages(terms, t0, t1, y0, args, f0_tree, matrix, (lu, pivots))
+        new_state = WState(f1_tree, matrix, lu, pivots, h_factored, age, count)
+        return y1, err, dense_info, new_state, dfx.RESULTS.successful
