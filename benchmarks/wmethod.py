@@ -4,8 +4,9 @@ For n = 2 and n = 6 at St = 1000 on clustered grids of N = 100 and 200 cells, ov
 = 1e-4, 1e-5, 1e-6, it times (best of 3, after compilation, on one pinned core) the default
 Rodas4 and ``ehl_jax.Ros34PW2`` (order 3, a W-method: its factors of I - h_f gamma J are
 reused while |h / h_f - 1| <= 0.25, at most 8 steps) and the same tableau refactored every step
-(max_reuse = 0, which separates the method from the reuse) and a narrower reuse (band 0.1, at
-most 3 steps), all with the analytic Jacobian and
+(max_reuse = 0, which separates the method from the reuse), a narrower reuse (band 0.1, at
+most 3 steps) and the Jacobian-drift rule (J built every step, refactored when the stored matrix
+is 2 % off I - h gamma J in the Frobenius norm), all with the analytic Jacobian and
 the gap guard, and records the status, the accepted and rejected steps, the LU factorisations
 (Rodas4: one per attempted step; the W-method: those of its accepted steps, counted in its
 state, and at most that plus the rejected steps) and the bubble-volume error against a tight
@@ -52,7 +53,8 @@ REFERENCE_TOL = 1e-9
 def solvers() -> dict:
     guard = dict(jacobian=EHLJacobian(), step_guard=GapGuard())
     return {"rodas4": Rodas4(**guard), "ros34pw2": Ros34PW2(**guard),
-            "ros34pw2_narrow": Ros34PW2(reuse_band=0.1, max_reuse=3, **guard), "ros34pw2_refactor": Ros34PW2(max_reuse=0, **guard)}
+            "ros34pw2_narrow": Ros34PW2(reuse_band=0.1, max_reuse=3, **guard),
+            "ros34pw2_drift": Ros34PW2(drift=0.02, **guard), "ros34pw2_refactor": Ros34PW2(max_reuse=0, **guard)}
 
 
 def run_once(n, model, config):
@@ -111,7 +113,7 @@ def bench_case(n: float, cells: int, tols, repeats: int) -> list[dict]:
 def plot(rows, path: Path):
     cases = sorted({(r["n"], r["cells"]) for r in rows})
     fig, axes = plt.subplots(1, len(cases), figsize=(4.2 * len(cases), 3.8), squeeze=False)
-    styles = {"rodas4": "s-", "ros34pw2": "o-", "ros34pw2_narrow": "v-", "ros34pw2_refactor": "^--"}
+    styles = {"rodas4": "s-", "ros34pw2": "o-", "ros34pw2_narrow": "v-", "ros34pw2_drift": "D-", "ros34pw2_refactor": "^--"}
     for ax, (n, cells) in zip(axes[0], cases):
         for name, style in styles.items():
             sel = [r for r in rows if r["n"] == n and r["cells"] == cells and r["solver"] == name

@@ -325,11 +325,15 @@ class Ros34PW2(AbstractRosenbrock):
     W = J_f h_f / h, exact for the method. The Jacobian is rebuilt and refactored only when
     |h / h_f - 1| > ``reuse_band``, after ``max_reuse`` steps on one factorisation, or after a jump
     (docs/model.md section 14); ``max_reuse = 0`` refactors every step (a plain Rosenbrock method).
+    With ``drift`` set, the Jacobian J is built every step (O(N^2), cheap beside the LU) and the
+    rule is instead ||M_f - (I - h gamma J)||_F > drift ||h gamma J||_F, M_f the stored matrix:
+    W is kept while it stays near the current J, whether the step size or the state moved.
     Third-order Hermite dense output. Autonomous fields only keep the W order (the f_t term is
     exact, not approximated); the EHL field is autonomous."""
 
     reuse_band: float = 0.25
     max_reuse: int = eqx.field(static=True, default=8)
+    drift: float | None = eqx.field(static=True, default=None)
 
     tableau: ClassVar[RosenbrockTableau] = _ROS34PW2
     method_order: ClassVar[int] = 3
@@ -351,14 +355,24 @@ class Ros34PW2(AbstractRosenbrock):
             f0_tree = jax.lax.cond(made_jump, lambda: terms.vf(t0, y0, args), lambda: state.f0)
         y0_flat, unravel = ravel_pytree(y0)
         h = jnp.asarray(t1 - t0, y0_flat.dtype)
-        ratio = jax.lax.stop_gradient(h / jnp.where(state.h_factored == 0, 1.0, state.h_factored))
-        stale = (state.age >= self.max_reuse) | (jnp.abs(ratio - 1.0) > self.reuse_band) | (state.h_factored == 0)
+        eye = jnp.eye(y0_flat.size, dtype=y0_flat.dtype)
+        hg = h * self.tableau.gamma
+        if self.drift is None:
+            jac = None
+            ratio = jax.lax.stop_gradient(h / jnp.where(state.h_factored == 0, 1.0, state.h_factored))
+            stale = jnp.abs(ratio - 1.0) > self.reuse_band
+        else:
+            jac = self._jacobian_matrix(terms, t0, y0_flat, unravel, args)
+            current = jax.lax.stop_gradient(hg * jac)
+            mismatch = jnp.sqrt(jnp.sum((jax.lax.stop_gradient(state.matrix) - eye + current) ** 2))
+            stale = mismatch > self.drift * jnp.sqrt(jnp.sum(current**2))
+        stale = stale | (state.age >= self.max_reuse) | (state.h_factored == 0)
         if made_jump is not False:
             stale = stale | made_jump
 
         def refactor():
-            jac = self._jacobian_matrix(terms, t0, y0_flat, unravel, args)
-            matrix = jnp.eye(y0_flat.size, dtype=y0_flat.dtype) - (h * self.tableau.gamma) * jac
+            j = self._jacobian_matrix(terms, t0, y0_flat, unravel, args) if jac is None else jac
+            matrix = eye - hg * j
             lu, pivots = jax.tree_util.tree_map(jax.lax.stop_gradient, jsl.lu_factor(matrix))
             return matrix, lu, pivots, h, jnp.zeros((), jnp.int32), state.factorisations + 1
 

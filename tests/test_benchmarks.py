@@ -37,6 +37,8 @@ SCRIPTS = {
     "neck_resolution": "neck_resolution_quick.json",
     "film_models": "film_models_quick.json",
     "film_choice": "film_choice_quick.json",
+    "step_profile": "step_profile_quick.json",
+    "wmethod": "wmethod_quick.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -54,10 +56,11 @@ def _load(name):
         sys.path.remove(str(BENCHMARKS))
 
 
-# quick presets over about a minute on the 2-core machine: in the slow run (pytest -m slow)
+# quick presets over about a minute on the 2-core machine (step_profile: 13 s, over the default suite's
+# time budget): in the slow run (pytest -m slow)
 SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "bounce_energy",
         "gradient_solvers", "cost", "executor", "stability", "forward",
-        "cold_start", "neck_resolution", "film_models", "chord", "film_choice"}
+        "cold_start", "neck_resolution", "film_models", "chord", "film_choice", "wmethod", "step_profile"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(SCRIPTS)])

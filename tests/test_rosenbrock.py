@@ -14,7 +14,7 @@ import scipy.linalg
 
 import ehl_jax
 from ehl_jax._jacobian import GapGuard, ehl_jacobian
-from ehl_jax._rosenbrock import Rodas4, Rodas5P
+from ehl_jax._rosenbrock import Rodas4, Rodas5P, Ros34PW2
 
 SOLVERS = {"rodas4": Rodas4, "rodas5p": Rodas5P}
 
@@ -175,3 +175,112 @@ def test_stage_solve_derivative_reuses_factors_correctly(name):
     central = (float(final(k + step)) - float(final(k - step))) / (2 * step)
     assert abs(forward - reverse) <= 1e-12 * abs(forward)
     assert abs(forward - central) <= 1e-7 * abs(forward)
+
+
+def _fixed_step_errors(solver, term, y0, t_end, exact, steps):
+    errors = []
+    for count in steps:
+        # dt0 as an array: one compilation for every step count
+        sol = dfx.diffeqsolve(term, solver, 0.0, t_end, jnp.asarray(t_end / count), jnp.asarray(y0),
+                              stepsize_controller=dfx.ConstantStepSize(), max_steps=256)
+        errors.append(float(jnp.max(jnp.abs(sol.ys[-1] - exact))))
+    return np.polyfit(np.log(t_end / np.asarray(steps)), np.log(errors), 1)[0], errors
+
+
+def _stiff_nonlinear(t, y, args):
+    return jnp.stack([-1.3 * y[0] ** 2 + y[1], -50.0 * (y[1] - jnp.cos(y[0]))])
+
+
+def _stiff_nonlinear_reference(t_end):
+    """scipy's Radau at rtol = atol = 1e-13: an independent reference for _stiff_nonlinear."""
+    import scipy.integrate
+
+    def rhs(t, y):
+        return [-1.3 * y[0] ** 2 + y[1], -50.0 * (y[1] - np.cos(y[0]))]
+
+    return scipy.integrate.solve_ivp(rhs, (0.0, t_end), [1.0, 0.5], method="Radau", rtol=1e-13, atol=1e-13).y[:, -1]
+
+
+@pytest.mark.parametrize("label, scale", [("exact J", 1.0), ("W = 0.8 J", 0.8)])
+def test_wmethod_order_any_w(label, scale):
+    """ROS34PW2 shows order 3 (fitted slope within 0.3) on the linear problem with known solution
+    expm(A t) y0, with the exact Jacobian and with a deliberately wrong W = 0.8 A: the W property.
+    The control: Rodas4, no W-method, drops to order ~1 with the same wrong W (measured slope 0.88)."""
+    term, _, y0, t_end, exact = _linear_problem()
+    w = jnp.asarray(scale * _A)
+    slope, errors = _fixed_step_errors(Ros34PW2(jacobian=lambda t, y, args: w, max_reuse=0), term, y0, t_end, exact,
+                                       (10, 20, 40, 80))
+    assert abs(slope - 3.0) < 0.3, (label, errors, slope)
+    if scale != 1.0:
+        control, _ = _fixed_step_errors(Rodas4(jacobian=lambda t, y, args: w), term, y0, t_end, exact, (10, 20, 40, 80))
+        assert control < 2.0, control
+
+
+def test_wmethod_order_with_frozen_jacobian():
+    """On a stiff nonlinear problem, the Jacobian of the first step kept for the whole run
+    (max_reuse beyond the step count: W = J(y0) throughout) still gives order 3 against an
+    independent tight reference, and the solver state counts the single factorisation."""
+    term = dfx.ODETerm(_stiff_nonlinear)
+    frozen = Ros34PW2(max_reuse=10**6)
+    slope, errors = _fixed_step_errors(frozen, term, np.array([1.0, 0.5]), 1.0, _stiff_nonlinear_reference(1.0),
+                                       (10, 20, 40, 80))
+    assert abs(slope - 3.0) < 0.3, (errors, slope)
+    sol = dfx.diffeqsolve(term, frozen, 0.0, 1.0, jnp.asarray(0.05), jnp.array([1.0, 0.5]),
+                          stepsize_controller=dfx.ConstantStepSize(), max_steps=256,
+                          saveat=dfx.SaveAt(t1=True, solver_state=True))
+    assert int(sol.solver_state.factorisations) == 1
+
+
+@pytest.mark.parametrize("rule", [dict(), dict(drift=0.05)], ids=["step-size band", "Jacobian drift"])
+def test_wmethod_reuses_factors_adaptively(rule):
+    """Adaptive steps (rtol = atol = 1e-7) under either reuse rule: fewer factorisations than
+    accepted steps, and the end state within 1e-5 of the independent reference (the tolerance
+    times the growth over the ~100 steps)."""
+    term = dfx.ODETerm(_stiff_nonlinear)
+    sol = dfx.diffeqsolve(term, Ros34PW2(**rule), 0.0, 3.0, 1e-3, jnp.array([1.0, 0.5]),
+                          stepsize_controller=dfx.PIDController(rtol=1e-7, atol=1e-7),
+                          saveat=dfx.SaveAt(t1=True, solver_state=True))
+    accepted = int(sol.stats["num_accepted_steps"])
+    assert int(sol.solver_state.factorisations) < accepted, (sol.solver_state.factorisations, accepted)
+    assert float(np.max(np.abs(np.asarray(sol.ys[-1]) - _stiff_nonlinear_reference(3.0)))) < 1e-5
+
+
+def _wmethod_final(k, adjoint=dfx.RecursiveCheckpointAdjoint()):
+    term = dfx.ODETerm(lambda t, y, args: jnp.stack([-args * y[0] ** 2 + y[1], -50.0 * (y[1] - jnp.cos(y[0]))]))
+    sol = dfx.diffeqsolve(term, Ros34PW2(), 0.0, 1.0, 0.05, jnp.array([1.0, 0.5]), args=k,
+                          stepsize_controller=dfx.ConstantStepSize(), adjoint=adjoint)
+    return sol.ys[-1, 0]
+
+
+def test_wmethod_forward_derivative_through_reused_factors():
+    """Forward mode through 20 fixed steps that reuse each factorisation for 8 steps (the reused
+    matrix carries the parameter's tangent) matches a central difference (step 1e-5: truncation
+    ~1e-10, rounding ~1e-11 relative; a derivative that ignored the reused matrix's tangent is
+    off by far more)."""
+    k = 1.3
+    forward = float(jax.jacfwd(lambda k: _wmethod_final(k, dfx.ForwardMode()))(k))
+    step = 1e-5
+    central = (float(_wmethod_final(k + step)) - float(_wmethod_final(k - step))) / (2 * step)
+    assert abs(forward - central) <= 1e-7 * abs(forward)
+
+
+@pytest.mark.slow  # 20-40 s: the reverse-mode compilation
+def test_wmethod_reverse_matches_forward():
+    """RecursiveCheckpointAdjoint through the reused factorisations equals forward mode."""
+    k = 1.3
+    forward = float(jax.jacfwd(lambda k: _wmethod_final(k, dfx.ForwardMode()))(k))
+    reverse = float(jax.grad(_wmethod_final)(k))
+    assert abs(forward - reverse) <= 1e-12 * abs(forward)
+
+
+@pytest.mark.slow  # 8 s; the dense output is the Rodas solvers' (their event test runs by default)
+def test_wmethod_event_time_on_known_crossing():
+    """x'' = -x from x = 1: the adaptive W-method stops where x crosses 0 downwards, at pi/2, on
+    its dense output."""
+    term = dfx.ODETerm(lambda t, y, args: jnp.stack([y[1], -y[0]]))
+    event = dfx.Event(lambda t, y, args, **kw: y[0], root_finder=optx.Newton(rtol=1e-12, atol=1e-12), direction=False)
+    sol = dfx.diffeqsolve(term, Ros34PW2(), 0.0, 10.0, 0.01, jnp.array([1.0, 0.0]),
+                          stepsize_controller=dfx.PIDController(rtol=1e-8, atol=1e-8), event=event,
+                          saveat=dfx.SaveAt(t1=True))
+    assert sol.result == dfx.RESULTS.event_occurred
+    assert abs(float(sol.ts[-1]) - math.pi / 2) < 1e-6
