@@ -11,8 +11,11 @@ dispatch is not counted), the parts a step is made of:
     LU             ``lu_factor`` of the (N + 3) x (N + 3) matrix I - h gamma J, 1 a step
     triangular     one ``lu_solve``, 6 a step (one per stage)
 
-and reports the rest, per step total minus the sum of the parts, as the diffrax overhead (step
-size control, event conditions, saving, the guard, the state copies of the loop).
+and one whole solver step in the same way (``Rodas4.step``); "step_rest" is that step less the sum
+of its parts (the assembly of I - h gamma J, the stage sums, the guard, and what the parts lose
+when they share one program: the Jacobian, the matrix and its LU timed together are recorded
+too), and "loop_overhead" is the run's time per step less the whole step (diffrax's step-size
+control, event conditions, saving and loop state).
 
     python benchmarks/step_profile.py --quick     # N = 50, 2 repeats
     python benchmarks/step_profile.py             # N = 50, 100, 200
@@ -98,6 +101,11 @@ def profile(cells: int, repeats: int, loops: int) -> dict:
     solve_args = (forcing, model, config.contact_floor)
     f0 = term.vf(0.0, y, solve_args)
     step_alone = _looped(lambda z: solver.step(term, 0.0, 1e-2, z, solve_args, f0, False)[0], y, loops)
+    # the Jacobian, I - h gamma J and its LU in one program, as in the step (not in the sum)
+    def jacobian_lu(z):
+        return jsl.lu_factor(jnp.eye(z.size) - 0.25 * 1e-2 * ehl_jacobian(0.0, z, args))[0]
+
+    fused = _looped(jacobian_lu, y, loops)
     per_step = total / steps
     in_step = {name: PER_STEP[name] * t for name, t in parts.items()}
     overhead = per_step - sum(in_step.values())
@@ -105,7 +113,7 @@ def profile(cells: int, repeats: int, loops: int) -> dict:
     row = dict(cells=cells, status=Status(int(run.status)).name,
                wall_s=total, steps_accepted=int(run.steps_accepted), steps_rejected=int(run.steps_rejected),
                per_step_s=per_step, part_s=parts, per_step_part_s=in_step, overhead_s=overhead,
-               solver_step_s=step_alone, loop_overhead_s=per_step - step_alone,
+               solver_step_s=step_alone, jacobian_matrix_lu_together_s=fused, loop_overhead_s=per_step - step_alone,
                share={**{k: v / per_step for k, v in in_step.items()}, "loop_overhead": (per_step - step_alone) / per_step})
     print(f"N = {cells}: {1e3 * total:.1f} ms, {steps} steps, {1e6 * per_step:.0f} us/step: "
           + ", ".join(f"{k} {1e6 * v:.0f} us ({100 * v / per_step:.0f} %)" for k, v in in_step.items())

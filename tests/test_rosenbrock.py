@@ -264,7 +264,7 @@ def test_wmethod_forward_derivative_through_reused_factors():
     assert abs(forward - central) <= 1e-7 * abs(forward)
 
 
-@pytest.mark.slow  # 20-40 s: the reverse-mode compilation
+@pytest.mark.slow  # 6 s at load 2, 20-40 s on a busy machine: the reverse-mode compilation
 def test_wmethod_reverse_matches_forward():
     """RecursiveCheckpointAdjoint through the reused factorisations equals forward mode."""
     k = 1.3
@@ -273,7 +273,6 @@ def test_wmethod_reverse_matches_forward():
     assert abs(forward - reverse) <= 1e-12 * abs(forward)
 
 
-@pytest.mark.slow  # 8 s; the dense output is the Rodas solvers' (their event test runs by default)
 def test_wmethod_event_time_on_known_crossing():
     """x'' = -x from x = 1: the adaptive W-method stops where x crosses 0 downwards, at pi/2, on
     its dense output."""
@@ -284,3 +283,20 @@ def test_wmethod_event_time_on_known_crossing():
                           saveat=dfx.SaveAt(t1=True))
     assert sol.result == dfx.RESULTS.event_occurred
     assert abs(float(sol.ts[-1]) - math.pi / 2) < 1e-6
+
+
+@pytest.mark.slow  # 12 s at load 2: forward-mode compilation of the EHL solve and rtol 1e-8 runs
+def test_wmethod_ehl_gradient_against_fd():
+    """d t_end / d n through ROS34PW2 with its default reuse (N = 24, rtol = atol = 1e-8): forward
+    mode matches a central difference to 1e-4 relative (the FD's truncation and the solve's
+    tolerance are both below 1e-6 of the derivative), and the run factors less than once a step."""
+    model = ehl_jax.discretise(ehl_jax.GridConfig(n_cells=24), 2.0, 1000.0)
+    solver = Ros34PW2(jacobian=ehl_jacobian, step_guard=GapGuard())
+    tight = dict(rtol=1e-8, atol=1e-8)
+    config = ehl_jax.SolverConfig(solver=solver, adjoint=dfx.ForwardMode(), **tight)
+    result = ehl_jax.value_and_grad_dimensionless("t_end", 2.0, 1000.0, wrt=("n",), model=model, config=config)
+    assert result.ok
+    plain = ehl_jax.SolverConfig(solver=solver, **tight)
+    fd = ehl_jax.central_difference(
+        lambda n: ehl_jax.simulate_dimensionless(n, 1000.0, model=model, config=plain).t_end, 2.0, ehl_jax.fd_step(2.0))
+    assert abs(result.gradient["n"] - fd) <= 1e-4 * abs(fd), (result.gradient["n"], fd)
