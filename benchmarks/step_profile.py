@@ -2,7 +2,7 @@
 
 For n = 2, St = 1000 and the default configuration (Rodas4 with the analytic Jacobian and the
 gap guard, rtol = atol = 1e-6) on clustered grids of N cells, on one pinned core, it times the
-whole solve (best of --repeats, after compilation) and divides by the attempted steps
+whole solve (best of 7, after compilation) and divides by the attempted steps
 (accepted + rejected), then times under jit, each in a compiled loop of many calls (so Python's
 dispatch is not counted), the parts a step is made of:
 
@@ -52,7 +52,7 @@ from ehl_jax._solve import _field  # noqa: E402
 from ehl_jax._status import Status  # noqa: E402
 
 N_PROFILE, STOKES = 2.0, 1000.0
-FULL = dict(cells=(50, 100, 200), repeats=3, loops=400)
+FULL = dict(cells=(50, 100, 200), repeats=7, loops=400)
 QUICK = dict(cells=(50,), repeats=2, loops=100)
 # calls of each part in one Rodas4 step (see the module docstring)
 PER_STEP = {"vector_field": 6, "jacobian": 1, "lu": 1, "triangular_solve": 6}

@@ -28,6 +28,10 @@ step's end, embedded estimate small because both solutions overshoot alike), whi
 event then took for contact. ``step_guard`` rejects such steps (benchmarks/rosenbrock.py
 measures the tolerance range that is safe with and without it).
 
+``Ros34PW2`` is a W-method (order conditions for any matrix W in place of J) that keeps the
+factors of I - h_f gamma J_f over steps of nearly the same size; measured on the EHL runs it
+does not pay against Rodas4 (docs/benchmarks.md, "A W-method that keeps its LU").
+
 The Jacobian: ``jacobian(t, y, args)`` returning d f / d y as a matrix (for the flattened y),
 e.g. ``ehl_jax._jacobian.ehl_jacobian``; None gives ``jax.jacfwd`` of the vector field.
 """
