@@ -32,6 +32,14 @@ import numpy as np
 
 from .lagrangian import Point
 
+@eqx.filter_jit
+def _held_height(design, scene, r, z, x):
+    """f(r; x)/z - 1 and its gradient in x, compiled once per design and scene structure (done
+    eagerly it cost 48-111 ms an evaluation of the free form, more than its reverse-mode
+    gradient through the solve: benchmarks/design_cost.py)."""
+    return jax.value_and_grad(lambda t: design.profile(design.to_physical(t, scene), r) / z - 1.0)(x)
+
+
 __all__ = ["Constraint", "parse_constraint", "CONSTRAINT_OBSERVABLES", "HOLDS", "Problem"]
 
 CONSTRAINT_OBSERVABLES = {
@@ -137,11 +145,8 @@ class Problem:
 
     def _point_residual(self, x):
         r, z = self.point_hold
-
-        def height(t):
-            return self.design.profile(self.design.to_physical(t, self.scene), jnp.asarray(r)) / z - 1.0
-
-        value, grad = jax.value_and_grad(height)(jnp.asarray(x, jnp.float64))
+        value, grad = _held_height(self.design, self.scene, jnp.asarray(r, jnp.float64), jnp.asarray(z, jnp.float64),
+                                   jnp.asarray(x, jnp.float64))
         return float(value), np.asarray(grad, dtype=np.float64)
 
     def evaluate(self, x) -> Point:
