@@ -115,6 +115,8 @@ class State:
     small_changes: int = 0
     last_violation: float = math.inf
     grad0: float = 0.0
+    resets: int = 0  # L-BFGS memory resets (non-descent direction, failed line search)
+    stalls: int = 0  # consecutive iterations whose line search stalled (``solve``)
 
 
 def make_optimizer(name: str, learning_rate: float | None = None) -> optax.GradientTransformation:
@@ -210,12 +212,49 @@ def _backtrack_factor(value: float, slope: float, trial_value: float) -> float:
     return min(max(-slope / (2.0 * curvature), 0.1), 0.5)
 
 
+def _line_search(evaluate, x, g, u, value, state: State, lo, hi, eq, settings: Settings, log):
+    """The trial points P(x + s u), s = 1 reduced (halved after a failed run; by the quadratic
+    interpolation after a failed Armijo test with L-BFGS) until one is accepted. Returns
+    (accepted (trial, point) or None, the last step scale, the rejected trials, the failed runs,
+    the failed Armijo tests)."""
+    scale, rejected, failures, backtracks = 1.0, [], 0, 0
+    while True:
+        trial = project(x + scale * u, lo, hi)
+        tp = evaluate(trial)
+        reason, factor = None, 0.5
+        if not tp.ok:
+            reason = f"simulation {tp.status}" + (f": {tp.message}" if tp.message else "")
+            failures += 1
+        elif settings.optimizer == "lbfgs":
+            t_value, _ = augmented(tp, state.lam, state.mu, eq)
+            slope = float(g @ (trial - x))
+            if t_value > value + ARMIJO * slope:
+                reason = "no sufficient decrease (Armijo)"
+                backtracks += 1
+                factor = _backtrack_factor(value, slope, t_value)
+        if reason is None:
+            return (trial, tp), scale, rejected, failures, backtracks
+        rejected.append({"step_scale": scale, "status": tp.status, "reason": reason, "objective": tp.f,
+                         "x": trial.tolist()})
+        if failures > settings.max_retries or backtracks > settings.max_backtracks:
+            return None, scale, rejected, failures, backtracks
+        log(f"iter {state.iteration + 1:3d}  rejected step (scale {scale:g}): {reason}; step x {factor:.3g}")
+        scale *= factor
+
+
 def solve(evaluate: Callable[[np.ndarray], Point], state: State, opt_state, lo, hi, eq, settings: Settings, *,
           names=None, on_iterate: Callable[[dict, object], None] | None = None,
           log: Callable[[str], None] | None = None) -> tuple[State, object, str]:
     """Iterate from ``state`` for ``settings.steps`` iterations or to a stop; returns the final
     state, the optimiser state and the stop reason. ``on_iterate(record, opt_state, state)`` gets
-    every iteration's record (with a "kkt" entry at the outer updates)."""
+    every iteration's record (with a "kkt" entry at the outer updates).
+
+    Recovery of a failed line search (L-BFGS): the memory is reset and the search repeated along
+    the steepest-descent direction (counted in the record's "memory_resets"). If that fails too on
+    the Armijo test, L_A does not decrease measurably along -grad L_A: the inner problem is solved
+    as far as the accuracy of the simulated values allows, and the iteration ends it without a move
+    ("line_search": "stalled") for the outer update (its KKT test, or new multipliers). Two such
+    stalls in a row with no accepted step between them stop the run ("step_failed")."""
     lo, hi, eq = np.asarray(lo, float), np.asarray(hi, float), np.asarray(eq, bool)
     optimizer = make_optimizer(settings.optimizer, settings.learning_rate)
     log = log or (lambda s: None)
@@ -226,52 +265,51 @@ def solve(evaluate: Callable[[np.ndarray], Point], state: State, opt_state, lo, 
         x, pt = state.x, state.point
         value, g = augmented(pt, state.lam, state.mu, eq)
         u, new_state = _direction(optimizer, settings.optimizer, g, opt_state, x, value)
+        resets = 0
         if settings.optimizer == "lbfgs" and not float(g @ u) < 0:  # curvature pair of a nonconvex stretch
-            new_state = optimizer.init(jnp.asarray(x))
+            new_state, resets = optimizer.init(jnp.asarray(x)), 1
             u, new_state = _direction(optimizer, settings.optimizer, g, new_state, x, value)
-        scale, rejected, accepted, failures, backtracks = 1.0, [], None, 0, 0
-        while True:
-            trial = project(x + scale * u, lo, hi)
-            tp = evaluate(trial)
-            reason, factor = None, 0.5
-            if not tp.ok:
-                reason = f"simulation {tp.status}" + (f": {tp.message}" if tp.message else "")
-                failures += 1
-            elif settings.optimizer == "lbfgs":
-                t_value, _ = augmented(tp, state.lam, state.mu, eq)
-                slope = float(g @ (trial - x))
-                if t_value > value + ARMIJO * slope:
-                    reason = "no sufficient decrease (Armijo)"
-                    backtracks += 1
-                    factor = _backtrack_factor(value, slope, t_value)
-            if reason is None:
-                accepted = (trial, tp)
-                break
-            rejected.append({"step_scale": scale, "status": tp.status, "reason": reason, "objective": tp.f,
-                             "x": trial.tolist()})
-            if failures > settings.max_retries or backtracks > settings.max_backtracks:
-                break
-            log(f"iter {state.iteration + 1:3d}  rejected step (scale {scale:g}): {reason}; step x {factor:.3g}")
-            scale *= factor
+        accepted, scale, rejected, failures, backtracks = _line_search(evaluate, x, g, u, value, state, lo, hi, eq,
+                                                                       settings, log)
+        if accepted is None and settings.optimizer == "lbfgs" and resets == 0:
+            log(f"iter {state.iteration + 1:3d}  line search failed: L-BFGS memory reset, steepest descent")
+            new_state, resets = optimizer.init(jnp.asarray(x)), 1
+            u, new_state = _direction(optimizer, settings.optimizer, g, new_state, x, value)
+            accepted, scale, more, failures, backtracks = _line_search(evaluate, x, g, u, value, state, lo, hi, eq,
+                                                                       settings, log)
+            rejected = rejected + more
+        state.resets += resets
         state.iteration += 1
-        if accepted is None:
+        stalled = accepted is None and failures <= settings.max_retries and settings.optimizer == "lbfgs"
+        if accepted is None and (not stalled or state.stalls >= 1):
             record = _record(state, settings, eq, lo, hi, 0.0, rejected, time.perf_counter() - t0, failed=True)
+            record.update(memory_resets=resets, memory_resets_total=state.resets)
             on_iterate(record, opt_state, state)
             if failures > settings.max_retries:
                 stop = f"step_failed: {settings.max_retries + 1} trial runs failed"
             else:
-                stop = f"step_failed: no sufficient decrease after {settings.max_backtracks} backtracks"
+                stop = (f"step_failed: no sufficient decrease along the steepest-descent direction after "
+                        f"{settings.max_backtracks} backtracks, twice in a row with new multipliers between")
             log(f"iter {state.iteration:3d}  stopping: {stop}")
             break
-        state.x, state.point = accepted
-        opt_state = new_state
+        if stalled:
+            state.stalls += 1
+            log(f"iter {state.iteration:3d}  line search stalled: the inner problem ends here")
+        else:
+            state.x, state.point = accepted
+            opt_state = new_state
+            state.stalls = 0
         state.inner += 1
         new_value, new_g = augmented(state.point, state.lam, state.mu, eq)
-        state.small_changes = state.small_changes + 1 if abs(new_value - value) < settings.ftol else 0
+        state.small_changes = state.small_changes + 1 if abs(new_value - value) < settings.ftol and not stalled else 0
         inner_pg = float(np.linalg.norm(_pg(state.x, new_g, lo, hi))) / max(float(np.linalg.norm(state.point.grad)),
                                                                              state.grad0, 1e-300)
-        inner_done = inner_pg <= settings.gtol or state.small_changes >= 2 or state.inner >= settings.inner_steps
-        record = _record(state, settings, eq, lo, hi, scale, rejected, time.perf_counter() - t0)
+        inner_done = (stalled or inner_pg <= settings.gtol or state.small_changes >= 2
+                      or state.inner >= settings.inner_steps)
+        record = _record(state, settings, eq, lo, hi, 0.0 if stalled else scale, rejected, time.perf_counter() - t0)
+        record.update(memory_resets=resets, memory_resets_total=state.resets)
+        if stalled:
+            record["line_search"] = "stalled"
         done = False
         if inner_done:
             done, stop_now, fresh = _outer_update(state, record, lo, hi, eq, settings, optimizer, names)

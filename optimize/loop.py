@@ -164,7 +164,7 @@ def _enrich(record: dict, problem: Problem, state: State, unit) -> dict:
                        "status": pt.status, "constraints": record["constraints"]}
     record["state"] = {"lam": state.lam.tolist(), "mu": state.mu, "outer": state.outer, "inner": state.inner,
                        "small_changes": state.small_changes, "last_violation": state.last_violation,
-                       "grad0": state.grad0}
+                       "grad0": state.grad0, "resets": state.resets, "stalls": state.stalls}
     for r in record["rejected"]:
         r["params"] = design.floats(np.asarray(r["x"]), scene)
     return record
@@ -179,7 +179,7 @@ def _state_of(record: dict) -> State:
     st = record["state"]
     return State(np.asarray(record["x"], float), point, np.asarray(st["lam"], float), float(st["mu"]),
                  record["iteration"], st["outer"], st["inner"], st["small_changes"], math.inf if st["last_violation"] is None else float(st["last_violation"]),
-                 float(st["grad0"]))
+                 float(st["grad0"]), int(st.get("resets", 0)), int(st.get("stalls", 0)))
 
 
 def _best(iterates: list, eq=None, ctol: float = 5e-3) -> dict:

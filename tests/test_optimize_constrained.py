@@ -205,3 +205,23 @@ def test_multistart_on_dask_equals_serial(tmp_path):
     # one program, one input: the same floating-point operations in either process
     assert [v for r in a for v in r["x"]] == pytest.approx([v for r in b for v in r["x"]], rel=1e-12)
     assert [r["objective"] for r in a] == pytest.approx([r["objective"] for r in b], rel=1e-12)
+
+
+def test_failed_line_search_recovers_by_memory_reset():
+    """The quadratic of ``_quadratic`` (KKT point (1.5, 0.5), lambda = 1) on x1 >= 0.5, with a
+    value perturbed by 1e-3 sin(1e5 (x0 + 0.7 x1)) that its exact gradient does not see (as the
+    simulated values carry the solver's error and their gradients do not): near the inner
+    minimum no step passes the Armijo test. Without the recovery the run stopped "step_failed"
+    after 20 backtracks (measured); with it the memory is reset, the stalled inner problem is handed to
+    the outer update, and the run reaches the KKT point."""
+    def evaluate(x):
+        pt = _quadratic(x)
+        return Point(pt.f + 1e-3 * np.sin(1e5 * (x[0] + 0.7 * x[1])), pt.grad, pt.c, pt.jac)
+
+    state, stop, records = _solve(evaluate, np.zeros(2), np.array([0.0, 0.5]), np.full(2, 10.0), np.array([False]),
+                                  "lbfgs", 1.0)
+    assert stop.startswith("converged: KKT point"), stop
+    # the KKT test (exact gradients) stops at stationarity 1e-3 and violation 5e-3
+    assert state.x == pytest.approx([1.5, 0.5], abs=3e-3)
+    assert state.lam[0] == pytest.approx(1.0, abs=1e-2)
+    assert records[-1]["memory_resets_total"] >= 1 and any(r.get("line_search") == "stalled" for r in records)

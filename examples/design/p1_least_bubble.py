@@ -1,19 +1,22 @@
 """P1: the least bubble under a peak-pressure cap, power law and free form (docs/design_p1.md).
 
     python examples/design/p1_least_bubble.py [--out docs/design/p1] [--cells 64] [--weights 16]
+    python examples/design/p1_least_bubble.py --only multistart --starts 5
 
 Writes under --out: validity.json (St, phi and the film's validity numbers), power_law/ and
 free_form/ (one epsilon-constraint Pareto sweep each: pareto.json, pareto.png, a run folder per
 cap with its SLSQP cross-check and 400-cell verification in best.json), gradient_check.json
 (reverse-mode gradients of the bubble volume and the peak pressure against central
 differences along random directions), multistart/multistart.json (power law, several starts at
-the middle cap), comparison.json and comparison.png (the free form against the power-law front at equal
+the middle cap; ``--only multistart`` runs this part alone and adds its wall time to p1.json),
+comparison.json and comparison.png (the free form against the power-law front at equal
 peak pressure, at the loop's cells and at 400), p1.json (the wall times).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 import warnings
@@ -40,7 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--weights", type=int, default=16, help="Bernstein weights P of the free form (default 16)")
     p.add_argument("--levels", default="50e3,75e3,100e3", help="peak-pressure caps [Pa] (default 50e3,75e3,100e3)")
     p.add_argument("--steps", type=int, default=60, help="iterations per run (default 60)")
-    p.add_argument("--starts", type=int, default=4, help="power-law starts at the middle cap (default 4)")
+    p.add_argument("--starts", type=int, default=5, help="power-law starts at the middle cap (default 5)")
+    p.add_argument("--only", choices=("all", "multistart"), default="all",
+                   help="run every part (default) or only the power-law multistart")
     p.add_argument("--directions", type=int, default=3, help="random directions of the gradient check (default 3)")
     return p
 
@@ -155,10 +160,31 @@ def main(argv=None) -> int:
     warnings.simplefilter("ignore", ehl_jax.FilmValidityWarning)
     walls = {}
     scene = common.water_scene()
-    t = time.perf_counter()
-    common.write_json(out / "validity.json", common.validity(scene, args.cells))
     grid, config = numerics(args.cells)
     options = dict(optimizer="lbfgs", steps=args.steps, grid=grid, config=config, plots=False)
+    if args.only == "all":
+        walls = sweeps(args, levels, out, scene, options)
+    t = time.perf_counter()
+    middle = levels[len(levels) // 2]
+    starts = run_starts(common.power_law(), optimize.bubble(), scene, args.starts,
+                        constraints=(Constraint("p_peak", "<=", middle),), out=out / "multistart",
+                        outputs=Outputs(plots=False), **options)
+    walls["multistart_s"] = time.perf_counter() - t
+    print(f"multistart: {starts['spread']}", flush=True)
+    record = {"cells": args.cells, "weights": args.weights, "levels": levels, "steps": args.steps, "wall": walls}
+    if args.only == "multistart" and (out / "p1.json").exists():  # the other parts' wall times stay
+        record = json.loads((out / "p1.json").read_text())
+        record["wall"]["multistart_s"] = walls["multistart_s"]
+    record["starts"] = args.starts
+    common.write_json(out / "p1.json", record)
+    return 0
+
+
+def sweeps(args, levels, out: Path, scene, options) -> dict:
+    """The validity record, both Pareto sweeps, the comparison and the gradient check; their wall times."""
+    walls = {}
+    t = time.perf_counter()
+    common.write_json(out / "validity.json", common.validity(scene, args.cells))
     outputs = Outputs(cross_check="slsqp", verify_cells=args.verify_cells, sensitivity=False, plots=False)
     walls["validity_s"] = time.perf_counter() - t
 
@@ -180,17 +206,7 @@ def main(argv=None) -> int:
     common.write_json(out / "gradient_check.json", gradient_check(design, scene, args.cells, args.directions))
     walls["gradient_check_s"] = time.perf_counter() - t
     print(f"gradient check: {time.perf_counter() - t:.1f} s", flush=True)
-
-    t = time.perf_counter()
-    middle = levels[len(levels) // 2]
-    starts = run_starts(common.power_law(), optimize.bubble(), scene, args.starts,
-                        constraints=(Constraint("p_peak", "<=", middle),), out=out / "multistart",
-                        outputs=Outputs(plots=False), **options)
-    walls["multistart_s"] = time.perf_counter() - t
-    print(f"multistart: {starts['spread']}", flush=True)
-    common.write_json(out / "p1.json", {"cells": args.cells, "weights": args.weights, "levels": levels,
-                                        "steps": args.steps, "wall": walls})
-    return 0
+    return walls
 
 
 if __name__ == "__main__":
