@@ -12,8 +12,9 @@ V0 = 0.05 m/s), starting at n = 2 under the normalisation through z = R/10 at r 
 Flags on the command line override the config file.
 
 Exit codes: 0 the run finished (converged or out of iterations), 1 it stopped because every
-trial step failed or a constraint cannot be met (infeasible, found after compute: the message
-names the constraint and the best value reached), 2 bad input or a run folder that cannot be written (``error: <message>`` on
+trial step failed, a constraint cannot be met (infeasible, found after compute: the message
+names the constraint and the best value reached) or the objective is flat where the run stopped
+(degenerate: no certificate), 2 bad input or a run folder that cannot be written (``error: <message>`` on
 stderr, one line; every input is checked before any compute).
 """
 
@@ -475,9 +476,9 @@ def main(argv=None) -> int:
           + ("" if args.no_sensitivity else ", sensitivity.csv")
           + ("" if args.no_plots else ", convergence.png, profiles.png")
           + ("" if args.no_plots or args.no_sensitivity else ", sensitivity.png"))
-    if history.infeasible:
+    if history.stop_reason.startswith(("infeasible", "degenerate")):
         print(f"error: {history.stop_reason}", file=sys.stderr)
-    return 1 if history.stop_reason.startswith(("step_failed", "infeasible")) else 0
+    return 1 if history.stop_reason.startswith(("step_failed", "infeasible", "degenerate")) else 0
 
 
 def _many(args, design, objective, scene, grid, config, constraints, outputs, started) -> int:

@@ -29,9 +29,24 @@ which is the inner problem's grad L_A):
 
 An active bound is a component at its bound whose Lagrangian gradient points out of the box;
 its bound multiplier is that gradient component (>= 0 at the lower bound, <= 0 at the upper).
-Infeasible: at an outer update with violation > ctol, the violation's own projected gradient
-(of sum c_i^+ grad c_i) vanishes relative to that gradient (<= gtol) and the violation did not
-fall: a point where no admissible move reduces the violation.
+Degenerate (no certificate): the stationarity is relative to the gradients seen, so where
+they are negligible it is 0/0 and says nothing. Where the first-order change of J across the
+design box, max(|grad J(x)|, |grad J(x0)|) D / max(|J|, 1) (D the box diameter, an unbounded
+component counted 1; J is scaled to order 1 by its reference), is below ``flat_tol`` = 1e-6, a
+change the simulated values (solver rtol 1e-5) cannot resolve, a KKT or ftol stop is refused and
+the run stops "degenerate": a flat objective, or one at a floor such as an area of ~0 far from
+contact, is not a stationary point of the design problem. A minimum plateau reached by descent
+from a start with a gradient (the bubble volume of 0 at sharp tips) keeps its certificate: there
+grad J(x0) sets the scale.
+
+Infeasible, at an outer update with violation > ctol: (a) the violation did not fall and its
+own projected gradient (of sum c_i^+ grad c_i) vanishes (or is cut by the bounds to <= gtol of
+itself): no admissible move reduces it; (b) the violation fell by less than 1 % over an inner
+problem whose penalty mu had already been raised at least twice (mu >= 100 mu0): for an
+attainable constraint the inner minimiser's violation falls roughly like 1/mu, so a violation
+that resists a hundredfold penalty and the multiplier growth with it sits at a local minimum of
+the violation; (c) mu reached mu_max. The loop adds the lowest value found of each violated
+constraint to the message.
 
 This module knows nothing of the simulator: ``evaluate(x) -> Point``.
 """
@@ -55,6 +70,7 @@ OPTIMIZER_NAMES = ("adam", "lbfgs")
 DEFAULT_LEARNING_RATE = {"adam": 0.1, "lbfgs": 0.5}
 ARMIJO = 1e-4
 MU_GROWTH = 10.0
+STALL = 0.01  # the violation's relative fall below which a raised penalty is said to have stalled
 
 
 @dataclasses.dataclass
@@ -82,7 +98,8 @@ class Settings:
     gtol: relative KKT stationarity; ctol: violation and complementarity; ftol: L_A change;
     mu0: the initial penalty; max_retries: step halvings after a failed trial run;
     max_backtracks: L-BFGS step reductions after a failed Armijo test (quadratic interpolation,
-    each by a factor in [0.1, 0.5])."""
+    each by a factor in [0.1, 0.5]); flat_tol, f_scale: the degeneracy test (``flatness``; J is
+    scaled by a reference value, so a meaningful change of J is of order f_scale = 1)."""
 
     optimizer: str = "adam"
     learning_rate: float | None = None
@@ -95,6 +112,8 @@ class Settings:
     mu_max: float = 1e8
     max_retries: int = 4
     max_backtracks: int = 20
+    flat_tol: float = 1e-6
+    f_scale: float = 1.0
 
     @property
     def lr(self) -> float:
@@ -161,6 +180,20 @@ def violation(c, eq) -> float:
     return float(np.max(np.where(eq, np.abs(c), np.maximum(c, 0.0))))
 
 
+def box_diameter(lo, hi) -> float:
+    """|hi - lo| over the design box, an unbounded component counted as 1 (a unit step)."""
+    width = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+    return float(np.linalg.norm(width))
+
+
+def flatness(pt: Point, grad0: float, lo, hi, f_scale: float = 1.0) -> float:
+    """The first-order change of J across the design box, measured by the gradient scale of the
+    stationarity test, relative to J's scale: max(|grad J(x)|, |grad J(x0)|) D / max(|J(x)|, f_scale)
+    (D: ``box_diameter``)."""
+    scale = max(float(np.linalg.norm(pt.grad)), grad0)
+    return scale * box_diameter(np.asarray(lo, float), np.asarray(hi, float)) / max(abs(pt.f), f_scale)
+
+
 def kkt(x, pt: Point, lam, lo, hi, eq, grad0: float, names=None) -> dict:
     """The KKT measures at x with multipliers lam (module docstring), active bounds listed."""
     g = pt.grad + (pt.jac.T @ lam if pt.c.size else 0.0)
@@ -189,6 +222,20 @@ def _stuck_infeasible(x, pt: Point, lo, hi, eq, gtol) -> bool:
     g = pt.jac.T @ c
     norm = float(np.linalg.norm(g))
     return norm == 0.0 or float(np.linalg.norm(_pg(x, g, lo, hi))) <= gtol * norm
+
+
+def _infeasible(state: State, pt: Point, lo, hi, eq, viol: float, lam, settings: Settings) -> str | None:
+    """The infeasibility stop at an outer update with violation ``viol`` > ctol (module
+    docstring), or None."""
+    if viol >= 0.99 * state.last_violation and _stuck_infeasible(state.x, pt, lo, hi, eq, settings.gtol):
+        return "infeasible: no admissible move lowers the violation"
+    if viol >= (1.0 - STALL) * state.last_violation and state.mu >= MU_GROWTH**2 * settings.mu0:
+        return (f"infeasible: the violation {viol:.3g} fell by less than {STALL:.0%} over an inner problem at penalty "
+                f"{state.mu:g}, {state.mu / settings.mu0:g} times the initial one (multipliers "
+                f"{', '.join(f'{v:.3g}' for v in lam)})")
+    if state.mu >= settings.mu_max:
+        return f"infeasible: the penalty reached its maximum {settings.mu_max:g}"
+    return None
 
 
 def _direction(optimizer, name, g, opt_state, x, value):
@@ -331,15 +378,16 @@ def _outer_update(state: State, record: dict, lo, hi, eq, settings: Settings, op
     record["kkt"] = measures
     viol = measures["violation"]
     ok = measures["stationarity"] <= settings.gtol and viol <= settings.ctol and measures["complementarity"] <= settings.ctol
+    measures["flatness"] = flatness(pt, state.grad0, lo, hi, settings.f_scale)
     stop = None
     if ok:
         stop = "kkt"
     elif pt.c.size == 0 and state.small_changes >= 2:
         stop = "converged: objective change below ftol twice (stationarity {:.2g})".format(measures["stationarity"])
-    elif viol > settings.ctol and viol >= 0.99 * state.last_violation and _stuck_infeasible(state.x, pt, lo, hi, eq, settings.gtol):
-        stop = "infeasible"
-    elif viol > settings.ctol and state.mu >= settings.mu_max:
-        stop = "infeasible"
+    elif viol > settings.ctol:
+        stop = _infeasible(state, pt, lo, hi, eq, viol, lam, settings)
+    if stop is not None and not stop.startswith("infeasible") and measures["flatness"] <= settings.flat_tol:
+        stop = _degenerate_text(pt, state.grad0, measures["flatness"])
     if stop is None or stop == "kkt" or stop.startswith("converged"):
         if viol > 0.25 * state.last_violation and viol > settings.ctol:
             state.mu = min(state.mu * MU_GROWTH, settings.mu_max)
@@ -353,6 +401,12 @@ def _outer_update(state: State, record: dict, lo, hi, eq, settings: Settings, op
         opt_state = optimizer.init(jnp.asarray(state.x))
     record["lagrange"] = {"multipliers": [float(v) for v in state.lam], "penalty": state.mu}
     return stop is not None, stop, opt_state
+
+
+def _degenerate_text(pt: Point, grad0: float, flat: float) -> str:
+    return (f"degenerate: the objective is flat here (|grad J| = {float(np.linalg.norm(pt.grad)):.3g}, at the start "
+            f"{grad0:.3g}, J = {pt.f:.3g}; its first-order change across the design box is {flat:.2g} of its scale), "
+            "so no first-order test can certify this point: use a log objective (log-contact) or another start")
 
 
 def _stop_text(stop: str, measures: dict) -> str:

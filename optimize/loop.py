@@ -244,8 +244,8 @@ def _loop(problem: Problem, settings: Settings, state: State, opt_state, *, out,
 
     state, opt_state, stop = solve(problem.evaluate, state, opt_state, lo, hi, eq, settings, names=list(design.names),
                                    on_iterate=on_iterate, log=log)
-    if stop == "infeasible":
-        stop = _infeasible_message(problem, iterates, eq)
+    if stop.startswith("infeasible"):
+        stop = _infeasible_message(problem, iterates, eq) + f" ({stop.split(': ', 1)[-1]})"
     best = _best(iterates, eq, ctol)
     if stop.startswith(("converged: KKT point", "kkt:")):
         best = iterates[-1]  # the certified point, rather than a cheaper iterate inside the violation tolerance

@@ -4,7 +4,8 @@ Multi-start (``run_starts``): K start points, the first the given start, the oth
 K - 1 points after the origin of the unscrambled Halton sequence (scipy.stats.qmc.Halton),
 mapped onto the box [lo, hi] of the design vector (an unbounded component on x0 +- 1: a factor
 e in k or V0). One run folder per start (out/start_00, ...), and multistart.json: every start's
-record (start, optimum, objective, constraints, stop, KKT) and the spread of the feasible optima:
+record (start, optimum, objective, constraints, stop, KKT) and the spread of the feasible optima
+(a start that stopped "degenerate", on a flat objective, is not an optimum and is left out):
 
     objective: min, max, relative spread (max - min) / |min|;  params: max - min per variable
 
@@ -119,7 +120,8 @@ def start_points(design, scene, count: int) -> np.ndarray:
 
 def spread(records: list) -> dict:
     """The spread of the feasible optima (module docstring)."""
-    good = [r for r in records if r.get("feasible") and r.get("objective") is not None and math.isfinite(r["objective"])]
+    good = [r for r in records if r.get("feasible") and r.get("objective") is not None and math.isfinite(r["objective"])
+            and r.get("status") != "degenerate"]
     if not good:
         return {"feasible_starts": 0}
     values = np.array([r["objective"] for r in good])

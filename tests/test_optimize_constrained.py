@@ -67,7 +67,7 @@ def test_infeasible_cap_is_named():
         return Point(float(x @ x), 2 * x, np.array([x[0] + x[1] + 1.0]), np.array([[1.0, 1.0]]))
 
     _, stop, _ = _solve(evaluate, np.array([1.0, 1.0]), np.zeros(2), np.full(2, 10.0), np.array([False]), "lbfgs", 1.0)
-    assert stop == "infeasible"
+    assert stop.startswith("infeasible: no admissible move")
 
 
 @pytest.mark.parametrize("text, message", [
@@ -225,3 +225,53 @@ def test_failed_line_search_recovers_by_memory_reset():
     assert state.x == pytest.approx([1.5, 0.5], abs=3e-3)
     assert state.lam[0] == pytest.approx(1.0, abs=1e-2)
     assert records[-1]["memory_resets_total"] >= 1 and any(r.get("line_search") == "stalled" for r in records)
+
+
+def _far_area(x):
+    """J = -A with A = exp(-100 (x0 - 1)^2): at x0 = 3 A = 2e-174 and grad J = 8e-172, below the
+    round-off of x, as the contact area below a small roughness far from contact (design_p2.md)."""
+    area = np.exp(-100.0 * (x[0] - 1.0) ** 2)
+    return Point(float(-area), np.array([200.0 * (x[0] - 1.0) * area]), np.zeros(0), np.zeros((0, 1)))
+
+
+@pytest.mark.parametrize("optimizer, lr", [("lbfgs", 0.5), ("adam", 0.1)])
+def test_flat_objective_is_degenerate_not_a_kkt_point(optimizer, lr):
+    """Before the degeneracy test the loop certified x0 = 3 "converged: KKT point (stationarity 0)"
+    (measured): x - grad J rounds to x. Now it stops "degenerate" there; the steep quadratic
+    J = (x0 - 1)^2 on the same box, whose gradient at x0 = 3 is 4, still converges (the test does
+    not refuse a genuine minimum, where grad J -> 0 but grad J(x0) sets the scale)."""
+    _, stop, records = _solve(_far_area, np.array([3.0]), np.array([0.5]), np.array([5.0]), np.zeros(0, bool), optimizer,
+                              lr, steps=40)
+    assert stop.startswith("degenerate: the objective is flat here"), stop
+    assert records[-1]["kkt"]["flatness"] < 1e-100
+
+    def steep(x):
+        return Point(float((x[0] - 1.0) ** 2), np.array([2.0 * (x[0] - 1.0)]), np.zeros(0), np.zeros((0, 1)))
+
+    state, stop, _ = _solve(steep, np.array([3.0]), np.array([0.5]), np.array([5.0]), np.zeros(0, bool), optimizer, lr,
+                            steps=300)
+    assert stop.startswith("converged"), stop
+    assert state.x[0] == pytest.approx(1.0, abs=1e-2)  # stationarity <= 1e-3 of |grad J(x0)| = 4: |x - 1| <= 2e-3
+
+
+def test_stalled_violation_under_growing_penalty_is_infeasible():
+    """J = |x|^2 with the cap g = (x0 - 1)^2 + (x1 + 0.5)^2 + 1 <= 0.5 on [-5, 5]^2: the violation
+    c = g/0.5 - 1 has its minimum 1 at the interior point (1, -0.5), where the bounds cut nothing.
+    Before rule (b) the run needed the penalty at its maximum 1e8 (40 iterations) and within 30
+    it ended "max_iterations" (measured); rule (b) stops it once a hundredfold penalty no longer
+    lowers the violation by 1 % (iteration 25)."""
+    def evaluate(x):
+        g = (x[0] - 1.0) ** 2 + (x[1] + 0.5) ** 2 + 1.0
+        return Point(float(x @ x), 2.0 * x, np.array([g / 0.5 - 1.0]),
+                     np.array([[4.0 * (x[0] - 1.0), 4.0 * (x[1] + 0.5)]]))
+
+    pt = evaluate(np.array([3.0, 2.0]))
+    state = State(np.array([3.0, 2.0]), pt, np.zeros(1), 10.0, grad0=float(np.linalg.norm(pt.grad)))
+    records = []
+    state, _, stop = solve(evaluate, state, make_optimizer("lbfgs", 0.5).init(jnp.asarray(state.x)), np.full(2, -5.0),
+                           np.full(2, 5.0), np.array([False]), Settings(optimizer="lbfgs", steps=30),
+                           on_iterate=lambda r, o, s: records.append(r))
+    assert stop.startswith("infeasible: the violation"), stop
+    kkt = records[-1]["kkt"]
+    assert kkt["penalty"] >= 1e3  # the rule fires only after two penalty increases
+    assert kkt["violation"] == pytest.approx(1.0, abs=0.01)  # at the violation's minimum
