@@ -35,7 +35,7 @@ __all__ = ["main", "build_parser"]
 
 # Literal copies of optimize.objectives.OBJECTIVE_NAMES, optimize.loop.OPTIMIZER_NAMES and
 # ehl_jax.scenes.DEFAULTS (a test checks that they are equal), so that the parser imports no JAX.
-OBJECTIVE_NAMES = ("bubble", "contact", "combined")
+OBJECTIVE_NAMES = ("bubble", "contact", "log-contact", "combined")
 OPTIMIZER_NAMES = ("adam", "lbfgs")
 DEFAULTS = dict(radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscosity=1.81e-5, approach_speed=0.05)
 
@@ -58,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ehl-optimize", description="Gradient-based search for contact-maximising tip shapes (ehl_jax).")
     p.add_argument("--config", metavar="FILE", help="JSON or TOML file with the same fields as the flags")
     p.add_argument("--objective", choices=OBJECTIVE_NAMES, default="bubble",
-                   help="bubble: minimise the bubble volume; contact: maximise the contact area; combined: "
+                   help="bubble: minimise the bubble volume; contact: maximise the contact area (log-contact: as -ln A); combined: "
                         "w_bubble Omega/Omega0 - w_area A/A0 (default bubble)")
     p.add_argument("--w-bubble", type=float, default=1.0, help="weight of the bubble volume (combined; default 1)")
     p.add_argument("--w-area", type=float, default=1.0, help="weight of the contact area (combined; default 1)")

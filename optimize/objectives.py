@@ -3,7 +3,8 @@ weighted combination, each scaled by its value at the initial design.
 
 The objective is MINIMISED (contact-maximising shapes):
 
-    J = w_bubble * Omega / Omega_ref  -  w_area * A / A_ref
+    J = w_bubble * Omega / Omega_ref  -  w_area * A / A_ref        (bubble, contact, combined)
+    J = -ln(A / A_ref)                                               (log-contact)
 
 Omega [m^3] is ehl_jax's "bubble_volume_physical" and A [m^2] its "contact_area_physical"
 (the area where the end gap lies below ``contact_threshold`` [m], default 1e-3 H of the initial
@@ -11,6 +12,11 @@ scene, then fixed, so that shapes with different scales compare fairly). The ref
 values at the initial design (so J starts at w_bubble - w_area and Adam's step size means the same
 for every scene); a zero reference (a cone has no bubble) falls back to the unit H L^2 or L^2 of
 the initial scene.
+
+log-contact: far from contact the area below a small threshold is exponentially small (1e-47
+m^2 for a 0.3 µm roughness at n = 2.5, docs/design_p2.md), so -A/A_ref and its gradient vanish
+to round-off and no first-order method can leave such a start (the loop stops there as
+"degenerate"); -ln(A/A_ref) has the same maximiser and a gradient -grad A / A of order one.
 
 Material (m, E*, eta) is the scene's; V0 too unless the design varies it. ``evaluate`` returns
 the scaled value, its gradient with respect to the scene fields ``wrt`` and the run's status;
@@ -30,9 +36,18 @@ import numpy as np
 
 import ehl_jax
 
-__all__ = ["Objective", "Evaluation", "bubble", "contact", "combined", "from_name", "OBJECTIVE_NAMES"]
+__all__ = ["Objective", "Evaluation", "bubble", "contact", "log_contact", "combined", "from_name", "OBJECTIVE_NAMES"]
 
-OBJECTIVE_NAMES = ("bubble", "contact", "combined")
+OBJECTIVE_NAMES = ("bubble", "contact", "log-contact", "combined")
+
+
+class _LogArea(eqx.Module):
+    """-ln(contact_area_physical / A_ref) (coefficients[1] = -1/A_ref, as in _Weighted)."""
+
+    coefficients: jax.Array
+
+    def __call__(self, out):
+        return -jnp.log(-self.coefficients[1] * out.contact_area_physical)
 
 
 class _Weighted(eqx.Module):
@@ -75,12 +90,15 @@ class Objective:
     contact_threshold: float | None = None
     bubble_ref: float | None = None
     area_ref: float | None = None
+    log: bool = False
 
     def __post_init__(self):
         for field in ("w_bubble", "w_area"):
             value = getattr(self, field)
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise ValueError(f"{field}={value!r}: must be a finite number")
+        if self.log and (self.w_bubble != 0 or self.w_area <= 0):
+            raise ValueError("log=True: only the contact area has a log objective (w_bubble = 0, w_area > 0)")
         if self.w_bubble == 0 and self.w_area == 0:
             raise ValueError("weights: w_bubble and w_area are both 0; the objective would be constant")
         if self.contact_threshold is not None and not (math.isfinite(self.contact_threshold) and self.contact_threshold > 0):
@@ -97,9 +115,9 @@ class Objective:
             return jnp.asarray([0.0, 1.0])
         return jnp.asarray([self.w_bubble / self.bubble_ref, -self.w_area / self.area_ref])
 
-    def _call(self, scene, wrt, coefficients, grid, config, model=None, extra=()):
+    def _call(self, scene, wrt, coefficients, grid, config, model=None, extra=(), log=False):
         results = ehl_jax.value_and_grad_many(
-            (_Weighted(coefficients), *extra),
+            ((_LogArea if log else _Weighted)(coefficients), *extra),
             scene,
             wrt=wrt,
             grid=grid,
@@ -139,14 +157,14 @@ class Objective:
         """The callable Observables -> J (scaled) of ``evaluate``, for other ehl_jax maps."""
         if not self.calibrated:
             raise ValueError("objective: call calibrate(scene, wrt) first (sets the references)")
-        return _Weighted(self._coefficients())
+        return (_LogArea if self.log else _Weighted)(self._coefficients())
 
     def evaluate(self, scene, wrt, *, grid=None, config=None, model=None, extra=()) -> Evaluation:
         """Scaled J of ``scene`` and dJ/d(scene fields ``wrt``); with ``extra`` (OBJECTIVES
         names, e.g. the constraints' observables) their values and gradients from the same run."""
         if not self.calibrated:
             raise ValueError("objective: call calibrate(scene, wrt) first (sets the references)")
-        return self._call(scene, wrt, self._coefficients(), grid, config, model, tuple(extra))
+        return self._call(scene, wrt, self._coefficients(), grid, config, model, tuple(extra), self.log)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -167,6 +185,11 @@ def contact(**kw) -> Objective:
     return Objective(name="contact", w_bubble=0.0, w_area=1.0, **kw)
 
 
+def log_contact(**kw) -> Objective:
+    """Maximise the contact area through J = -ln(A/A_ref) (module docstring)."""
+    return Objective(name="log-contact", w_bubble=0.0, w_area=1.0, log=True, **kw)
+
+
 def combined(w_bubble: float = 1.0, w_area: float = 1.0, **kw) -> Objective:
     """Minimise w_bubble Omega/Omega_ref - w_area A/A_ref."""
     return Objective(name="combined", w_bubble=w_bubble, w_area=w_area, **kw)
@@ -177,6 +200,8 @@ def from_name(name: str, w_bubble: float = 1.0, w_area: float = 1.0, **kw) -> Ob
         return bubble(**kw)
     if name == "contact":
         return contact(**kw)
+    if name == "log-contact":
+        return log_contact(**kw)
     if name == "combined":
         return combined(w_bubble, w_area, **kw)
     raise ValueError(f"objective={name!r}: allowed are {', '.join(OBJECTIVE_NAMES)}")

@@ -5,6 +5,7 @@ import contextlib
 import io
 import json
 
+import numpy as np
 import pytest
 
 import ehl_jax
@@ -206,3 +207,44 @@ def test_resume_restores_every_setting_exactly(tmp_path):
     saved = json.loads((tmp_path / "cut" / "config.json").read_text())["numerics"]
     assert saved["grid"]["outer_gap"] == 250.0 and saved["solver"]["t_max"] == 20.0 and saved["solver"]["dt0"] == 2e-4
     assert saved["solver"]["adjoint"] == {"name": "ForwardMode"}
+
+
+def test_log_area_objective_formula():
+    """-ln(A/A_ref) of the log-contact callable and its jax gradient -A'/A, on a stand-in for the
+    observables record (A = 3 exp(2 s) m^2, A_ref = 1.5 m^2: J = -ln 2 - 2 s, dJ/ds = -2)."""
+    import types
+
+    import jax
+    import jax.numpy as jnp
+
+    from optimize.objectives import _LogArea
+
+    call = _LogArea(jnp.asarray([0.0, -1.0 / 1.5]))
+
+    def j(s):
+        return call(types.SimpleNamespace(contact_area_physical=3.0 * jnp.exp(2.0 * s)))
+
+    value, grad = jax.value_and_grad(j)(jnp.asarray(0.25))
+    assert float(value) == pytest.approx(-np.log(2.0) - 0.5, rel=1e-14)
+    assert float(grad) == pytest.approx(-2.0, rel=1e-14)
+    with pytest.raises(ValueError, match="only the contact area"):
+        optimize.Objective(name="log-contact", w_bubble=1.0, w_area=0.0, log=True)
+
+
+@pytest.mark.slow  # two compilations (about 35 s on a shared machine)
+def test_log_contact_objective_is_minus_log_of_contact():
+    """From the same simulated run (48 cells, n = 2.4, the references set at n = 2): J_log =
+    -ln(-J_lin) and grad J_log = -grad J_lin / J_lin to round-off (the solve does not depend on
+    the objective; only the last map differs)."""
+    import dataclasses
+
+    s0 = optimize.default_scene(n=2.0)
+    lin = optimize.contact(contact_threshold=1e-6).calibrate(s0, DESIGN.wrt(), grid=GRID, config=CONFIG)
+    log = dataclasses.replace(lin, name="log-contact", log=True)
+    scene = DESIGN.scene(np.array([2.4]), s0)
+    a = lin.evaluate(scene, DESIGN.wrt(), grid=GRID, config=CONFIG)
+    b = log.evaluate(scene, DESIGN.wrt(), grid=GRID, config=CONFIG)
+    assert a.value < -0.1  # a nonzero area, away from the reference (J_lin = -1 at n = 2)
+    assert b.value == pytest.approx(-np.log(-a.value), rel=1e-12)
+    for k in a.gradient:
+        assert float(b.gradient[k]) == pytest.approx(-float(a.gradient[k]) / a.value, rel=1e-12)
