@@ -231,8 +231,8 @@ def _infeasible(state: State, pt: Point, lo, hi, eq, viol: float, lam, settings:
         return "infeasible: no admissible move lowers the violation"
     if viol >= (1.0 - STALL) * state.last_violation and state.mu >= MU_GROWTH**2 * settings.mu0:
         return (f"infeasible: the violation {viol:.3g} fell by less than {STALL:.0%} over an inner problem at penalty "
-                f"{state.mu:g}, {state.mu / settings.mu0:g} times the initial one (multipliers "
-                f"{', '.join(f'{v:.3g}' for v in lam)})")
+                f"{state.mu:g}, {state.mu / settings.mu0:g} times the initial one; multipliers "
+                f"{', '.join(f'{v:.3g}' for v in lam)}")
     if state.mu >= settings.mu_max:
         return f"infeasible: the penalty reached its maximum {settings.mu_max:g}"
     return None

@@ -245,7 +245,7 @@ def _loop(problem: Problem, settings: Settings, state: State, opt_state, *, out,
     state, opt_state, stop = solve(problem.evaluate, state, opt_state, lo, hi, eq, settings, names=list(design.names),
                                    on_iterate=on_iterate, log=log)
     if stop.startswith("infeasible"):
-        stop = _infeasible_message(problem, iterates, eq) + f" ({stop.split(': ', 1)[-1]})"
+        stop = _infeasible_message(problem, iterates, eq, ctol) + f" ({stop.split(': ', 1)[-1]})"
     best = _best(iterates, eq, ctol)
     if stop.startswith(("converged: KKT point", "kkt:")):
         best = iterates[-1]  # the certified point, rather than a cheaper iterate inside the violation tolerance
@@ -253,13 +253,14 @@ def _loop(problem: Problem, settings: Settings, state: State, opt_state, *, out,
     return History(iterates, stop, best, time.perf_counter() - started, out, problem)
 
 
-def _infeasible_message(problem: Problem, iterates: list, eq) -> str:
-    """Which constraints the last point violates, with the best value any iterate reached."""
+def _infeasible_message(problem: Problem, iterates: list, eq, ctol: float = 0.0) -> str:
+    """Which constraints the last point violates by more than ctol, with the best value any
+    iterate reached."""
     last = [it for it in iterates if it["status"] != "step_failed"][-1]
     parts = []
     for i, label in enumerate(problem.labels):
         c = last["point"]["c"][i]
-        if (abs(c) if eq[i] else c) <= 0:
+        if (abs(c) if eq[i] else c) <= ctol:
             continue
         values = [it["point"]["constraints"].get(label) for it in iterates if it["status"] != "step_failed"]
         values = [v for v in values if v is not None and math.isfinite(v)]
