@@ -7,12 +7,19 @@ roughness) and the peak pressure over n, then the optimiser (optimize.run, L-BFG
 augmented Lagrangian) from n = 1.6, 2.5 and 4 under p_peak <= cap, every run with the same
 area reference (the scan's largest area), so that their objectives compare. Writes scan.json,
 runs.json, p2.png and one run folder per (roughness, start).
+
+    python examples/design/p2_contact_area.py --part log-loop --roughness 0.3e-6 --starts 2.5,4
+
+log-loop: the loop itself from the given starts with the `contact` objective (far from contact
+its gradient vanishes: the run must stop "degenerate") and with `log-contact` (-ln A), the area
+reference the scan best of scan.json; writes log_loop.json.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 import time
 import warnings
@@ -44,10 +51,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-min", type=float, default=1.2, help="lower bound of n (default 1.2)")
     p.add_argument("--n-scan-max", type=float, default=3.5, help="end of the scan in n (default 3.5)")
     p.add_argument("--steps", type=int, default=40, help="iterations per run (default 40)")
-    p.add_argument("--part", choices=("all", "power-law", "free-form", "verify"), default="all",
+    p.add_argument("--part", choices=("all", "power-law", "free-form", "verify", "log-loop"), default="all",
                    help="power-law: the scan and the power-law runs; free-form: the free-form runs against the "
                         "power-law results already in --out; verify: the best power law per roughness re-run at 400 cells, "
-                        "rtol 1e-7 (default all)")
+                        "rtol 1e-7; log-loop: contact against log-contact in the loop (default all)")
     p.add_argument("--weights", type=int, default=16, help="Bernstein weights of the free form (default 16)")
     return p
 
@@ -136,6 +143,35 @@ def free_form_runs(args, scene, grid, config, out: Path) -> dict:
     return rows
 
 
+def log_loop(args, scene, out: Path) -> list:
+    """The loop (L-BFGS, the cap) from each start with the contact and the log-contact objective,
+    the area reference the scan's best feasible area of scan.json; log_loop.json."""
+    scans = json.loads((out / "scan.json").read_text())
+    design = common.power_law(n_bounds=(args.n_min, 6.0))
+    grid, config = numerics(args.cells)
+    rows = []
+    for rough in [float(v) for v in args.roughness.split(",")]:
+        area_ref = scans["scans"][f"{rough:g}"]["best_feasible"]["area_m2"]
+        for name in ("contact", "log-contact"):
+            objective = dataclasses.replace(optimize.from_name(name, contact_threshold=rough), bubble_ref=1.0,
+                                            area_ref=area_ref)
+            for n0 in [float(v) for v in args.starts.split(",")]:
+                t = time.perf_counter()
+                history = optimize.run(design, objective, design.scene(np.array([n0]), scene), "lbfgs",
+                                       constraints=(Constraint("p_peak", "<=", args.cap),), steps=args.steps,
+                                       grid=grid, config=config, plots=False, log=None, outputs=Outputs(plots=False))
+                b = history.best
+                rows.append({"roughness_m": rough, "objective": name, "start_n": n0, "n": float(b["params"]["n"]),
+                             "J": b["objective"], "p_peak_Pa": b["constraints"].get(f"p_peak<={args.cap:g}"),
+                             "stop_reason": history.stop_reason, "iterations": len(history.iterates) - 1,
+                             "kkt": b.get("best_kkt"), "wall_s": time.perf_counter() - t})
+                print(f"roughness {rough:g} m, {name}, start n={n0:g}: n={rows[-1]['n']:.4f} J={b['objective']:.6g} "
+                      f"stop: {history.stop_reason} ({rows[-1]['iterations']} iterations, {rows[-1]['wall_s']:.1f} s)",
+                      flush=True)
+    common.write_json(out / "log_loop.json", {"cells": args.cells, "cap_Pa": args.cap, "rows": rows})
+    return rows
+
+
 def verify_power_law(args, scene, out: Path) -> list:
     """The best feasible power law of runs.json per roughness at 400 cells, rtol = atol = 1e-7."""
     import json
@@ -161,6 +197,11 @@ def main(argv=None) -> int:
     if args.part == "verify":
         warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
         verify_power_law(args, common.water_scene(), Path(args.out))
+        return 0
+    if args.part == "log-loop":
+        warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
+        warnings.simplefilter("ignore", ehl_jax.FilmValidityWarning)
+        log_loop(args, common.water_scene(), Path(args.out))
         return 0
     if args.part == "free-form":
         warnings.simplefilter("ignore", ehl_jax.QuasiStaticWarning)
