@@ -14,7 +14,9 @@ exactly by projection and only the general constraints go into
 Inner iterations: the optax update u of grad L_A (Adam, or the L-BFGS direction with an Armijo
 backtracking on the projected path: the step reduced by the quadratic interpolation of L_A,
 by a factor in [0.1, 0.5], up to ``max_backtracks`` times), then x <- P(x + s u),
-P = optax.projections.projection_box, s = 1 halved when the trial's simulation fails. The inner problem ends when its projected
+P = optax.projections.projection_box, s = 1 halved when the trial's simulation fails. A search
+that fails resets the L-BFGS memory and is repeated along steepest descent; failing again, it
+ends the inner problem without a move (``solve``). The inner problem ends when its projected
 gradient |P(x - grad L_A) - x| falls below gtol (relative, see below), its L_A changes by less
 than ftol twice, or after ``inner_steps`` iterations. Outer update: lam_i <- max(0, lam_i + mu c_i),
 lam_j <- lam_j + mu c_j; mu <- 10 mu when the violation did not fall below a quarter of the last one.
@@ -32,10 +34,10 @@ its bound multiplier is that gradient component (>= 0 at the lower bound, <= 0 a
 Degenerate (no certificate): the stationarity is relative to the gradients seen, so where
 they are negligible it is 0/0 and says nothing. Where the first-order change of J across the
 design box, max(|grad J(x)|, |grad J(x0)|) D / max(|J|, 1) (D the box diameter, an unbounded
-component counted 1; J is scaled to order 1 by its reference), is below ``flat_tol`` = 1e-6, a
-change the simulated values (solver rtol 1e-5) cannot resolve, a KKT or ftol stop is refused and
-the run stops "degenerate": a flat objective, or one at a floor such as an area of ~0 far from
-contact, is not a stationary point of the design problem. A minimum plateau reached by descent
+component counted 1; J is scaled to order 1 by its reference), is below ``flat_tol`` = 1e-6,
+below the accuracy of the simulated values (solver rtol 1e-6 to 1e-5), a KKT or ftol stop is
+refused and the run stops "degenerate": a flat objective, or one at a floor such as an area of
+~0 far from contact, is not a stationary point of the design problem. A minimum plateau reached by descent
 from a start with a gradient (the bubble volume of 0 at sharp tips) keeps its certificate: there
 grad J(x0) sets the scale.
 
@@ -54,6 +56,7 @@ This module knows nothing of the simulator: ``evaluate(x) -> Point``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -238,14 +241,22 @@ def _infeasible(state: State, pt: Point, lo, hi, eq, viol: float, lam, settings:
     return None
 
 
-def _direction(optimizer, name, g, opt_state, x, value):
+@functools.lru_cache(maxsize=None)
+def _update(name: str, lr: float):
+    """The optimiser's update, jitted once per (name, learning rate): optax's L-BFGS runs a
+    lax.scan, which outside jit is traced and compiled again at every call (0.2 s a call)."""
+    return jax.jit(make_optimizer(name, lr).update)
+
+
+def _direction(optimizer, name, g, opt_state, x, value, lr):
     xj, gj = jnp.asarray(x), jnp.asarray(g)
+    update = _update(name, float(lr))
     # optax mixes Python floats with its int32 step count: standard promotion, whatever the caller set
     with jax.numpy_dtype_promotion("standard"):
         if name == "lbfgs":
-            u, new = optimizer.update(gj, opt_state, xj, value=jnp.asarray(value), grad=gj)
+            u, new = update(gj, opt_state, xj, value=jnp.asarray(value), grad=gj)
         else:
-            u, new = optimizer.update(gj, opt_state, xj)
+            u, new = update(gj, opt_state, xj)
     return np.asarray(u, dtype=np.float64), new
 
 
@@ -311,17 +322,17 @@ def solve(evaluate: Callable[[np.ndarray], Point], state: State, opt_state, lo, 
         t0 = time.perf_counter()
         x, pt = state.x, state.point
         value, g = augmented(pt, state.lam, state.mu, eq)
-        u, new_state = _direction(optimizer, settings.optimizer, g, opt_state, x, value)
+        u, new_state = _direction(optimizer, settings.optimizer, g, opt_state, x, value, settings.lr)
         resets = 0
         if settings.optimizer == "lbfgs" and not float(g @ u) < 0:  # curvature pair of a nonconvex stretch
             new_state, resets = optimizer.init(jnp.asarray(x)), 1
-            u, new_state = _direction(optimizer, settings.optimizer, g, new_state, x, value)
+            u, new_state = _direction(optimizer, settings.optimizer, g, new_state, x, value, settings.lr)
         accepted, scale, rejected, failures, backtracks = _line_search(evaluate, x, g, u, value, state, lo, hi, eq,
                                                                        settings, log)
         if accepted is None and settings.optimizer == "lbfgs" and resets == 0:
             log(f"iter {state.iteration + 1:3d}  line search failed: L-BFGS memory reset, steepest descent")
             new_state, resets = optimizer.init(jnp.asarray(x)), 1
-            u, new_state = _direction(optimizer, settings.optimizer, g, new_state, x, value)
+            u, new_state = _direction(optimizer, settings.optimizer, g, new_state, x, value, settings.lr)
             accepted, scale, more, failures, backtracks = _line_search(evaluate, x, g, u, value, state, lo, hi, eq,
                                                                        settings, log)
             rejected = rejected + more

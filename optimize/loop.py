@@ -6,13 +6,14 @@ One iteration: the optax update of the gradient of the augmented Lagrangian at t
 iterate; the trial point P(x + s u) (P the box projection, s = 1) is simulated with the
 gradients of the objective and of every constraint (one run, ``ehl_jax.value_and_grad_many``);
 if the run fails (status other than rebound/contact, or a NaN), the step is rejected, logged, s
-is halved and the trial repeated, at most ``max_retries`` times (then the run stops with
-"step_failed"). With L-BFGS a trial must also decrease the augmented Lagrangian (Armijo).
+is halved and the trial repeated, at most ``max_retries`` times (then, after one retry with the
+L-BFGS memory reset, the run stops with "step_failed"). With L-BFGS a trial must also decrease the augmented Lagrangian (Armijo).
 
 Stopping (lagrangian.py): the KKT test at an outer update (relative projected gradient of the
 Lagrangian below ``gtol``, violation and complementarity below ``ctol``); a KKT point at a bound
 says which bound is active and its multiplier; without constraints also |Delta J| < ``ftol``
-twice; "infeasible" when no admissible move lowers the violation; or ``steps`` iterations. J is
+twice; "degenerate" instead where the objective is flat (no certificate); "infeasible" when no
+admissible move lowers the violation or it resists a hundredfold penalty; or ``steps`` iterations. J is
 scaled by its initial value (objectives.py), so the tolerances and Adam's step size mean the
 same for every scene.
 
