@@ -347,7 +347,7 @@ def solve(evaluate: Callable[[np.ndarray], Point], state: State, opt_state, lo, 
                 stop = f"step_failed: {settings.max_retries + 1} trial runs failed"
             else:
                 stop = (f"step_failed: no sufficient decrease along the steepest-descent direction after "
-                        f"{settings.max_backtracks} backtracks, twice in a row with new multipliers between")
+                        f"{settings.max_backtracks} backtracks, twice in a row with an outer update between")
             log(f"iter {state.iteration:3d}  stopping: {stop}")
             break
         if stalled:
