@@ -12,8 +12,9 @@ V0 = 0.05 m/s), starting at n = 2 under the normalisation through z = R/10 at r 
 Flags on the command line override the config file.
 
 Exit codes: 0 the run finished (converged or out of iterations), 1 it stopped because every
-trial step failed or a constraint cannot be met (infeasible, found after compute: the message
-names the constraint and the best value reached), 2 bad input or a run folder that cannot be written (``error: <message>`` on
+trial step failed, a constraint cannot be met (infeasible, found after compute: the message
+names the constraint and the best value reached) or the objective is flat where the run stopped
+(degenerate: no certificate), 2 bad input or a run folder that cannot be written (``error: <message>`` on
 stderr, one line; every input is checked before any compute).
 """
 
@@ -32,11 +33,17 @@ from pathlib import Path
 
 __all__ = ["main", "build_parser"]
 
+<<<<<<< HEAD
 # Literal copies of optimize.objectives.OBJECTIVE_NAMES, optimize.loop.OPTIMIZER_NAMES,
 # ehl_jax.scenes.DEFAULTS and ehl_jax._films.FLUIDS (tests check that they are equal), so that the
 # parser imports no JAX.
 OBJECTIVE_NAMES = ("bubble", "contact", "combined")
 FLUID_NAMES = ("air", "water", "glycerol", "silicone-oil")
+=======
+# Literal copies of optimize.objectives.OBJECTIVE_NAMES, optimize.loop.OPTIMIZER_NAMES and
+# ehl_jax.scenes.DEFAULTS (a test checks that they are equal), so that the parser imports no JAX.
+OBJECTIVE_NAMES = ("bubble", "contact", "log-contact", "combined")
+>>>>>>> s21-design-robust
 OPTIMIZER_NAMES = ("adam", "lbfgs")
 DEFAULTS = dict(radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscosity=1.81e-5, approach_speed=0.05)
 
@@ -59,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ehl-optimize", description="Gradient-based search for contact-maximising tip shapes (ehl_jax).")
     p.add_argument("--config", metavar="FILE", help="JSON or TOML file with the same fields as the flags")
     p.add_argument("--objective", choices=OBJECTIVE_NAMES, default="bubble",
-                   help="bubble: minimise the bubble volume; contact: maximise the contact area; combined: "
+                   help="bubble: minimise the bubble volume; contact: maximise the contact area (log-contact: as -ln A); combined: "
                         "w_bubble Omega/Omega0 - w_area A/A0 (default bubble)")
     p.add_argument("--w-bubble", type=float, default=1.0, help="weight of the bubble volume (combined; default 1)")
     p.add_argument("--w-area", type=float, default=1.0, help="weight of the contact area (combined; default 1)")
@@ -538,9 +545,9 @@ def main(argv=None) -> int:
           + ("" if args.no_sensitivity else ", sensitivity.csv")
           + ("" if args.no_plots else ", convergence.png, profiles.png")
           + ("" if args.no_plots or args.no_sensitivity else ", sensitivity.png"))
-    if history.infeasible:
+    if history.stop_reason.startswith(("infeasible", "degenerate")):
         print(f"error: {history.stop_reason}", file=sys.stderr)
-    return 1 if history.stop_reason.startswith(("step_failed", "infeasible")) else 0
+    return 1 if history.stop_reason.startswith(("step_failed", "infeasible", "degenerate")) else 0
 
 
 def _many(args, design, objective, scene, grid, config, constraints, outputs, started) -> int:

@@ -6,13 +6,14 @@ One iteration: the optax update of the gradient of the augmented Lagrangian at t
 iterate; the trial point P(x + s u) (P the box projection, s = 1) is simulated with the
 gradients of the objective and of every constraint (one run, ``ehl_jax.value_and_grad_many``);
 if the run fails (status other than rebound/contact, or a NaN), the step is rejected, logged, s
-is halved and the trial repeated, at most ``max_retries`` times (then the run stops with
-"step_failed"). With L-BFGS a trial must also decrease the augmented Lagrangian (Armijo).
+is halved and the trial repeated, at most ``max_retries`` times (then, after one retry with the
+L-BFGS memory reset, the run stops with "step_failed"). With L-BFGS a trial must also decrease the augmented Lagrangian (Armijo).
 
 Stopping (lagrangian.py): the KKT test at an outer update (relative projected gradient of the
 Lagrangian below ``gtol``, violation and complementarity below ``ctol``); a KKT point at a bound
 says which bound is active and its multiplier; without constraints also |Delta J| < ``ftol``
-twice; "infeasible" when no admissible move lowers the violation; or ``steps`` iterations. J is
+twice; "degenerate" instead where the objective is flat (no certificate); "infeasible" when no
+admissible move lowers the violation or it resists a hundredfold penalty; or ``steps`` iterations. J is
 scaled by its initial value (objectives.py), so the tolerances and Adam's step size mean the
 same for every scene.
 
@@ -164,7 +165,7 @@ def _enrich(record: dict, problem: Problem, state: State, unit) -> dict:
                        "status": pt.status, "constraints": record["constraints"]}
     record["state"] = {"lam": state.lam.tolist(), "mu": state.mu, "outer": state.outer, "inner": state.inner,
                        "small_changes": state.small_changes, "last_violation": state.last_violation,
-                       "grad0": state.grad0}
+                       "grad0": state.grad0, "resets": state.resets, "stalls": state.stalls}
     for r in record["rejected"]:
         r["params"] = design.floats(np.asarray(r["x"]), scene)
     return record
@@ -179,7 +180,7 @@ def _state_of(record: dict) -> State:
     st = record["state"]
     return State(np.asarray(record["x"], float), point, np.asarray(st["lam"], float), float(st["mu"]),
                  record["iteration"], st["outer"], st["inner"], st["small_changes"], math.inf if st["last_violation"] is None else float(st["last_violation"]),
-                 float(st["grad0"]))
+                 float(st["grad0"]), int(st.get("resets", 0)), int(st.get("stalls", 0)))
 
 
 def _best(iterates: list, eq=None, ctol: float = 5e-3) -> dict:
@@ -244,8 +245,8 @@ def _loop(problem: Problem, settings: Settings, state: State, opt_state, *, out,
 
     state, opt_state, stop = solve(problem.evaluate, state, opt_state, lo, hi, eq, settings, names=list(design.names),
                                    on_iterate=on_iterate, log=log)
-    if stop == "infeasible":
-        stop = _infeasible_message(problem, iterates, eq)
+    if stop.startswith("infeasible"):
+        stop = _infeasible_message(problem, iterates, eq, ctol) + f" ({stop.split(': ', 1)[-1]})"
     best = _best(iterates, eq, ctol)
     if stop.startswith(("converged: KKT point", "kkt:")):
         best = iterates[-1]  # the certified point, rather than a cheaper iterate inside the violation tolerance
@@ -253,13 +254,14 @@ def _loop(problem: Problem, settings: Settings, state: State, opt_state, *, out,
     return History(iterates, stop, best, time.perf_counter() - started, out, problem)
 
 
-def _infeasible_message(problem: Problem, iterates: list, eq) -> str:
-    """Which constraints the last point violates, with the best value any iterate reached."""
+def _infeasible_message(problem: Problem, iterates: list, eq, ctol: float = 0.0) -> str:
+    """Which constraints the last point violates by more than ctol, with the best value any
+    iterate reached."""
     last = [it for it in iterates if it["status"] != "step_failed"][-1]
     parts = []
     for i, label in enumerate(problem.labels):
         c = last["point"]["c"][i]
-        if (abs(c) if eq[i] else c) <= 0:
+        if (abs(c) if eq[i] else c) <= ctol:
             continue
         values = [it["point"]["constraints"].get(label) for it in iterates if it["status"] != "step_failed"]
         values = [v for v in values if v is not None and math.isfinite(v)]
