@@ -33,17 +33,13 @@ from pathlib import Path
 
 __all__ = ["main", "build_parser"]
 
-<<<<<<< HEAD
 # Literal copies of optimize.objectives.OBJECTIVE_NAMES, optimize.loop.OPTIMIZER_NAMES,
-# ehl_jax.scenes.DEFAULTS and ehl_jax._films.FLUIDS (tests check that they are equal), so that the
-# parser imports no JAX.
-OBJECTIVE_NAMES = ("bubble", "contact", "combined")
-FLUID_NAMES = ("air", "water", "glycerol", "silicone-oil")
-=======
-# Literal copies of optimize.objectives.OBJECTIVE_NAMES, optimize.loop.OPTIMIZER_NAMES and
-# ehl_jax.scenes.DEFAULTS (a test checks that they are equal), so that the parser imports no JAX.
+# optimize.loop.AD_MODES and REVERSE_FROM, ehl_jax.scenes.DEFAULTS and ehl_jax._films.FLUIDS (tests
+# check that they are equal), so that the parser imports no JAX.
 OBJECTIVE_NAMES = ("bubble", "contact", "log-contact", "combined")
->>>>>>> s21-design-robust
+FLUID_NAMES = ("air", "water", "glycerol", "silicone-oil")
+AD_MODES = ("auto", "forward", "reverse")
+REVERSE_FROM = 8
 OPTIMIZER_NAMES = ("adam", "lbfgs")
 DEFAULTS = dict(radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscosity=1.81e-5, approach_speed=0.05)
 
@@ -129,6 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
     loop.add_argument("--grid", type=int, default=100, metavar="N", help="cells (default 100)")
     loop.add_argument("--uniform", action="store_true", help="uniform grid (default clustered)")
     loop.add_argument("--rtol", type=float, default=None, help="solver rtol (default 1e-6)")
+    loop.add_argument("--ad-mode", choices=AD_MODES, default="auto",
+                      help=f"AD mode of the gradients: forward, reverse, or auto (default: reverse from {REVERSE_FROM} "
+                           "design parameters on, the cheaper there: benchmarks/design_cost.py)")
     loop.add_argument("--atol", type=float, default=None, help="solver atol (default 1e-6)")
     loop.add_argument("--no-plots", action="store_true", help="skip the figures (convergence, profiles, sensitivity)")
     post = p.add_argument_group("outputs of a finished run")
@@ -392,8 +391,9 @@ def _setup(args):
     scene = _scene(args, radius)
     threshold = args.roughness if args.roughness is not None else args.contact_threshold
     objective = from_name(args.objective, args.w_bubble, args.w_area, contact_threshold=threshold)
-    check_memory(args.grid, parameters=len(design.names), name="--grid")
-    grid, config = numerics(args.grid, not args.uniform, args.rtol, args.atol)
+    grid, config = numerics(args.grid, not args.uniform, args.rtol, args.atol, args.ad_mode, len(design.names))
+    forward = type(config.adjoint).__name__ == "ForwardMode"
+    check_memory(args.grid, parameters=len(design.names) if forward else 0, name="--grid")
     check_config(config)
     return design, objective, scene, grid, config, constraints
 

@@ -294,7 +294,7 @@ def test_cli_literals_equal_the_library():
     from ehl_jax._simulate import SOLVER_NAMES
     from ehl_jax.cli import _main
     from optimize import cli as optimize_cli
-    from optimize.loop import OPTIMIZER_NAMES
+    from optimize.loop import AD_MODES, OPTIMIZER_NAMES, REVERSE_FROM
     from optimize.objectives import OBJECTIVE_NAMES
 
     assert _main.SOLVER_NAMES == tuple(SOLVER_NAMES)
@@ -304,6 +304,7 @@ def test_cli_literals_equal_the_library():
     assert _main.PHI_LIMIT == PHI_LIMIT
     assert optimize_cli.OBJECTIVE_NAMES == tuple(OBJECTIVE_NAMES)
     assert optimize_cli.OPTIMIZER_NAMES == tuple(OPTIMIZER_NAMES)
+    assert optimize_cli.AD_MODES == AD_MODES and optimize_cli.REVERSE_FROM == REVERSE_FROM
     assert optimize_cli.DEFAULTS == DEFAULTS
 
 

@@ -296,3 +296,33 @@ def test_log_contact_objective_is_minus_log_of_contact():
     assert b.value == pytest.approx(-np.log(-a.value), rel=1e-12)
     for k in a.gradient:
         assert float(b.gradient[k]) == pytest.approx(-float(a.gradient[k]) / a.value, rel=1e-12)
+
+
+def test_numerics_ad_mode_auto_takes_reverse_for_many_parameters():
+    """auto: forward mode below REVERSE_FROM design parameters, reverse mode from it on; a bad
+    mode names the parameter."""
+    import diffrax
+
+    from optimize.loop import REVERSE_FROM, numerics
+
+    assert isinstance(numerics(48, mode="auto", parameters=3)[1].adjoint, diffrax.ForwardMode)
+    assert isinstance(numerics(48, mode="auto", parameters=REVERSE_FROM)[1].adjoint, diffrax.RecursiveCheckpointAdjoint)
+    assert isinstance(numerics(48, mode="reverse")[1].adjoint, diffrax.RecursiveCheckpointAdjoint)
+    assert isinstance(numerics(48)[1].adjoint, diffrax.ForwardMode)
+    with pytest.raises(ValueError, match="mode='sideways'"):
+        numerics(48, mode="sideways")
+
+
+def test_cli_free_form_runs_in_reverse_mode():
+    """The CLI's default --ad-mode auto: a 16-weight free form is set up in reverse mode, the power
+    law in forward mode; --ad-mode forward overrides (the setup, before any run)."""
+    import diffrax
+
+    from optimize import cli
+
+    def adjoint(argv):
+        return cli._setup(cli.build_parser().parse_args(argv + ["--grid", "32"]))[4].adjoint
+
+    assert isinstance(adjoint(["--profile", "bernstein:16"]), diffrax.RecursiveCheckpointAdjoint)
+    assert isinstance(adjoint([]), diffrax.ForwardMode)
+    assert isinstance(adjoint(["--profile", "bernstein:16", "--ad-mode", "forward"]), diffrax.ForwardMode)
