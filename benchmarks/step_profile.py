@@ -17,6 +17,11 @@ when they share one program: the Jacobian, the matrix and its LU timed together 
 too), and "loop_overhead" is the run's time per step less the whole step (diffrax's step-size
 control, event conditions, saving and loop state).
 
+Besides, the public call at the speed-accuracy front's fastest configurations (N = 50, rtol =
+atol = 1e-3 and 1e-4): ``simulate_dimensionless`` with a prebuilt model (what
+benchmarks/speed_accuracy.py times) against its parts, the solve (``ehl_jax.solve``) and the
+result assembly (``_results.build_result``); "setup" is the rest (argument checks, the forcing).
+
     python benchmarks/step_profile.py --quick     # N = 50, 2 repeats
     python benchmarks/step_profile.py             # N = 50, 100, 200
 
@@ -138,6 +143,31 @@ def plot(rows, path: Path):
     plt.close(fig)
 
 
+def public_call(cells: int, tol: float, repeats: int) -> dict:
+    """simulate_dimensionless against its solve and its result assembly (module docstring)."""
+    from ehl_jax._results import build_result
+
+    grid = ehl_jax.GridConfig(n_cells=cells)
+    model = ehl_jax.discretise(grid, N_PROFILE, STOKES)
+    config = ehl_jax.SolverConfig(rtol=tol, atol=tol)
+    forcing = ehl_jax.power_law_forcing(model, N_PROFILE, STOKES)
+
+    def best(fn):
+        fn()
+        return min(timed(fn)[1] for _ in range(repeats))
+
+    whole = best(lambda: ehl_jax.simulate_dimensionless(N_PROFILE, STOKES, grid=grid, model=model, config=config))
+    run = jax.block_until_ready(ehl_jax.solve(forcing, model, config))
+    solve = best(lambda: jax.block_until_ready(ehl_jax.solve(forcing, model, config)))
+    result = best(lambda: build_result(run, forcing, model, N_PROFILE, config.initial_position))
+    steps = int(run.steps_accepted) + int(run.steps_rejected)
+    row = dict(cells=cells, tol=tol, steps=steps, simulate_s=whole, solve_s=solve, result_s=result,
+               setup_s=whole - solve - result)
+    print(f"public call N = {cells}, tol {tol:g}: simulate {1e3 * whole:.2f} ms = solve {1e3 * solve:.2f} ms "
+          f"({steps} steps) + result {1e3 * result:.2f} ms + setup {1e3 * (whole - solve - result):.2f} ms", flush=True)
+    return row
+
+
 def main(argv=None) -> int:
     parser = benchmark_parser(__doc__.splitlines()[0], "N = 50 only, 2 repeats")
     args = parser.parse_args(argv)
@@ -147,11 +177,12 @@ def main(argv=None) -> int:
     try:
         info = machine_info()
         rows = [profile(cells, preset["repeats"], preset["loops"]) for cells in preset["cells"]]
+        calls = [public_call(50, tol, 5 * preset["repeats"]) for tol in (1e-3, 1e-4)]
     finally:
         if affinity:
             os.sched_setaffinity(0, affinity)  # restore (the test suite runs this in-process)
     stem = "step_profile_quick" if args.quick else "step_profile"
-    write_json(args.out / f"{stem}.json", {"rows": rows, "machine": info, "per_step_calls": PER_STEP,
+    write_json(args.out / f"{stem}.json", {"rows": rows, "public_call": calls, "machine": info, "per_step_calls": PER_STEP,
                                           "n": N_PROFILE, "stokes": STOKES, "pinned_cpus": 1,
                                           "load_average_at_end": os.getloadavg()})
     plot(rows, args.out / f"{stem}.png")

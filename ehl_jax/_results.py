@@ -234,11 +234,13 @@ def _result_values_compiled(trajectory, forcing, model, scales, n):
     return _result_values(trajectory, forcing, model, scales, n)
 
 
-def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation, n: float, initial_position: float, scales: Scales | None = None) -> SimulationResult:
-    """Assemble the user-facing result (numpy) from a raw trajectory."""
+def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation, n: float, initial_position: float,
+                 scales: Scales | None = None, film_model: dict | None = None) -> SimulationResult:
+    """Assemble the user-facing result (numpy) from a raw trajectory; ``film_model``: the film's
+    record (``_films.film_groups``)."""
     status = Status(int(trajectory.status))
     values = jax.device_get(_aot.call("result_values", _result_values_compiled, trajectory, forcing, model, scales,
-                                          jnp.asarray(n, dtype=jnp.float64)))
+                                          np.asarray(n, dtype=np.float64)))
     obs = jax.tree_util.tree_map(float, values["observables"])
     keep = np.asarray(values["keep"])
     series = TimeSeries(times=np.asarray(trajectory.save_times)[keep],
@@ -280,6 +282,7 @@ def build_result(trajectory: Trajectory, forcing: Forcing, model: Discretisation
         scales=scales,
         bubble_volume_physical=physical if ok else None,
         observables=obs,
+        film_model=film_model,
     )
 
 

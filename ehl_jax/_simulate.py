@@ -8,6 +8,7 @@ import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 import dataclasses
 
@@ -113,8 +114,10 @@ _forcing = eqx.filter_jit(profile_forcing)
 
 
 def _as_arrays(tree):
+    """Python numbers as float64 arrays (NumPy: filter_jit traces them as it does jnp arrays, and
+    they cost no device dispatch each)."""
     return jax.tree_util.tree_map(
-        lambda x: jnp.asarray(x, dtype=jnp.float64) if isinstance(x, (float, int)) and not isinstance(x, bool) else x,
+        lambda x: np.asarray(x, dtype=np.float64) if isinstance(x, (float, int)) and not isinstance(x, bool) else x,
         tree)
 
 
@@ -124,17 +127,17 @@ def _run(profile, stokes: float, config: SolverConfig, grid: GridConfig, model: 
     film = checked_film(film)
     if model is None:
         model = discretise(grid, profile, stokes, run_scales)
-    forcing = _forcing(model, _as_arrays(profile), jnp.asarray(stokes, dtype=jnp.float64), run_scales,
+    forcing = _forcing(model, _as_arrays(profile), np.asarray(stokes, dtype=np.float64), run_scales,
                        _as_arrays(film))
     n = float(profile.reference_exponent)
     if stop is None:
         trajectory = solve(forcing, model, config)
-        result = build_result(trajectory, forcing, model, n, config.initial_position, run_scales)
-    else:
-        bounce = solve_bounce(forcing, model, config, stop)
-        result = build_result(bounce.approach, forcing, model, n, config.initial_position, run_scales)
-        result = dataclasses.replace(result, bounce=build_bounce(bounce, forcing, model, run_scales))
-    return dataclasses.replace(result, film_model=film_groups(film))
+        return build_result(trajectory, forcing, model, n, config.initial_position, run_scales,
+                            film_model=film_groups(film))
+    bounce = solve_bounce(forcing, model, config, stop)
+    result = build_result(bounce.approach, forcing, model, n, config.initial_position, run_scales)
+    return dataclasses.replace(result, bounce=build_bounce(bounce, forcing, model, run_scales),
+                               film_model=film_groups(film))
 
 
 def simulate_dimensionless(
