@@ -135,9 +135,9 @@ def _run(profile, stokes: float, config: SolverConfig, grid: GridConfig, model: 
         return build_result(trajectory, forcing, model, n, config.initial_position, run_scales,
                             film_model=film_groups(film))
     bounce = solve_bounce(forcing, model, config, stop)
-    result = build_result(bounce.approach, forcing, model, n, config.initial_position, run_scales)
-    return dataclasses.replace(result, bounce=build_bounce(bounce, forcing, model, run_scales),
-                               film_model=film_groups(film))
+    result = build_result(bounce.approach, forcing, model, n, config.initial_position, run_scales,
+                          film_model=film_groups(film))
+    return dataclasses.replace(result, bounce=build_bounce(bounce, forcing, model, run_scales))
 
 
 def simulate_dimensionless(

@@ -159,7 +159,7 @@ def traced_config(config: SolverConfig) -> SolverConfig:
     """The config with its float fields as float64 arrays: under filter_jit they are then
     traced, not static, so a new tolerance reuses the compiled solve instead of recompiling.
     NumPy arrays: filter_jit traces them alike, and they cost no device dispatch each (jnp
-    arrays did: about 0.2 ms a field, 2 ms of a 5 ms run at 50 cells)."""
+    arrays did: 1.0 against 0.3 ms for this function, measured on the loaded machine)."""
     values = tuple(_float64(getattr(config, name)) for name in _TRACED_FIELDS)
     return eqx.tree_at(lambda c: tuple(getattr(c, name) for name in _TRACED_FIELDS), config, values)
 

@@ -226,7 +226,10 @@ def _start(text):
 def _profile_kind(args) -> tuple[str, int | None]:
     """(family, P) of --profile (or --family)."""
     text = args.family if args.profile is None else str(args.profile)
-    if text.startswith("bernstein"):
+    if text.startswith("bspline"):
+        raise ValueError(f"--profile {text}: the free form here is a Bernstein polynomial (monotone by construction, "
+                         "docs/model.md section 13): use bernstein:P")
+    if text == "bernstein" or text.startswith("bernstein:"):
         _, _, count = text.partition(":")
         try:
             weights = int(count)
@@ -325,7 +328,7 @@ def _check_loop(args) -> None:
     # a config file's values bypass argparse's types and choices: check them here
     for flag, value, allowed in (("--family", args.family, FAMILIES), ("--optimizer", args.optimizer, OPTIMIZER_NAMES),
                                  ("--objective", args.objective, OBJECTIVE_NAMES),
-                                 ("--fluid", args.fluid or "air", FLUID_NAMES)):
+                                 ("--fluid", args.fluid or "air", FLUID_NAMES), ("--ad-mode", args.ad_mode, AD_MODES)):
         if value not in allowed:
             raise ValueError(f"{flag}={value!r}: allowed are {', '.join(allowed)}")
     check_in_range("--n-max", args.n_max, *N_RANGE, closed=(True, True))

@@ -248,7 +248,7 @@ def _update(name: str, lr: float):
     return jax.jit(make_optimizer(name, lr).update)
 
 
-def _direction(optimizer, name, g, opt_state, x, value, lr):
+def _direction(name, g, opt_state, x, value, lr):
     xj, gj = jnp.asarray(x), jnp.asarray(g)
     update = _update(name, float(lr))
     # optax mixes Python floats with its int32 step count: standard promotion, whatever the caller set
@@ -322,17 +322,17 @@ def solve(evaluate: Callable[[np.ndarray], Point], state: State, opt_state, lo, 
         t0 = time.perf_counter()
         x, pt = state.x, state.point
         value, g = augmented(pt, state.lam, state.mu, eq)
-        u, new_state = _direction(optimizer, settings.optimizer, g, opt_state, x, value, settings.lr)
+        u, new_state = _direction(settings.optimizer, g, opt_state, x, value, settings.lr)
         resets = 0
         if settings.optimizer == "lbfgs" and not float(g @ u) < 0:  # curvature pair of a nonconvex stretch
             new_state, resets = optimizer.init(jnp.asarray(x)), 1
-            u, new_state = _direction(optimizer, settings.optimizer, g, new_state, x, value, settings.lr)
+            u, new_state = _direction(settings.optimizer, g, new_state, x, value, settings.lr)
         accepted, scale, rejected, failures, backtracks = _line_search(evaluate, x, g, u, value, state, lo, hi, eq,
                                                                        settings, log)
         if accepted is None and settings.optimizer == "lbfgs" and resets == 0:
             log(f"iter {state.iteration + 1:3d}  line search failed: L-BFGS memory reset, steepest descent")
             new_state, resets = optimizer.init(jnp.asarray(x)), 1
-            u, new_state = _direction(optimizer, settings.optimizer, g, new_state, x, value, settings.lr)
+            u, new_state = _direction(settings.optimizer, g, new_state, x, value, settings.lr)
             accepted, scale, more, failures, backtracks = _line_search(evaluate, x, g, u, value, state, lo, hi, eq,
                                                                        settings, log)
             rejected = rejected + more

@@ -6,8 +6,10 @@ One iteration: the optax update of the gradient of the augmented Lagrangian at t
 iterate; the trial point P(x + s u) (P the box projection, s = 1) is simulated with the
 gradients of the objective and of every constraint (one run, ``ehl_jax.value_and_grad_many``);
 if the run fails (status other than rebound/contact, or a NaN), the step is rejected, logged, s
-is halved and the trial repeated, at most ``max_retries`` times (then, after one retry with the
-L-BFGS memory reset, the run stops with "step_failed"). With L-BFGS a trial must also decrease the augmented Lagrangian (Armijo).
+is halved and the trial repeated, at most ``max_retries`` times. With L-BFGS a trial must also
+decrease the augmented Lagrangian (Armijo); a failed L-BFGS search is retried once along steepest
+descent with the memory reset, then the inner problem stalls and goes to the multiplier update,
+and two stalls in a row stop the run with "step_failed" (Adam gets no retry: ``lagrangian.solve``).
 
 Stopping (lagrangian.py): the KKT test at an outer update (relative projected gradient of the
 Lagrangian below ``gtol``, violation and complementarity below ``ctol``); a KKT point at a bound

@@ -42,12 +42,14 @@ OBJECTIVE_NAMES = ("bubble", "contact", "log-contact", "combined")
 
 
 class _LogArea(eqx.Module):
-    """-ln(contact_area_physical / A_ref) (coefficients[1] = -1/A_ref, as in _Weighted)."""
+    """-ln(contact_area_physical / A_ref) (coefficients[1] = -1/A_ref, as in _Weighted); the
+    ratio floored at 1e-300, so that an area of exactly 0 gives J = 690.8 and a zero gradient
+    (which the stop test reports as a flat objective) instead of inf and NaN."""
 
     coefficients: jax.Array
 
     def __call__(self, out):
-        return -jnp.log(-self.coefficients[1] * out.contact_area_physical)
+        return -jnp.log(jnp.maximum(-self.coefficients[1] * out.contact_area_physical, 1e-300))
 
 
 class _Weighted(eqx.Module):

@@ -275,6 +275,10 @@ def test_log_area_objective_formula():
     value, grad = jax.value_and_grad(j)(jnp.asarray(0.25))
     assert float(value) == pytest.approx(-np.log(2.0) - 0.5, rel=1e-14)
     assert float(grad) == pytest.approx(-2.0, rel=1e-14)
+    # an area of exactly 0: J at the floor -ln(1e-300), a zero gradient, no inf or NaN
+    value, grad = jax.value_and_grad(lambda s: call(types.SimpleNamespace(contact_area_physical=0.0 * s)))(
+        jnp.asarray(1.0))
+    assert float(value) == pytest.approx(300 * np.log(10.0), rel=1e-14) and float(grad) == 0.0
     with pytest.raises(ValueError, match="only the contact area"):
         optimize.Objective(name="log-contact", w_bubble=1.0, w_area=0.0, log=True)
 
@@ -326,3 +330,25 @@ def test_cli_free_form_runs_in_reverse_mode():
     assert isinstance(adjoint(["--profile", "bernstein:16"]), diffrax.RecursiveCheckpointAdjoint)
     assert isinstance(adjoint([]), diffrax.ForwardMode)
     assert isinstance(adjoint(["--profile", "bernstein:16", "--ad-mode", "forward"]), diffrax.ForwardMode)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--profile", "bspline:16"], "Bernstein"),
+    (["--profile", "bernsteinX:16"], "allowed are"),
+])
+def test_cli_profile_names_checked(argv, message, tmp_path):
+    out = tmp_path / "run"
+    code, _, err = _cli(argv + ["--out", str(out), "--steps", "0"])
+    lines = [line for line in err.splitlines() if line.startswith("error:")]
+    assert code == 2 and len(lines) == 1 and "--profile" in lines[0] and message in lines[0]
+    assert not out.exists()
+
+
+def test_cli_ad_mode_in_config_checked(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('ad_mode = "sideways"\n')
+    out = tmp_path / "run"
+    code, _, err = _cli(["--config", str(cfg), "--out", str(out), "--steps", "0"])
+    lines = [line for line in err.splitlines() if line.startswith("error:")]
+    assert code == 2 and len(lines) == 1 and "--ad-mode='sideways'" in lines[0]
+    assert not out.exists()
