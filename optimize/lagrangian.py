@@ -18,7 +18,9 @@ P = optax.projections.projection_box, s = 1 halved when the trial's simulation f
 that fails resets the L-BFGS memory and is repeated along steepest descent; failing again, it
 ends the inner problem without a move (``solve``). The inner problem ends when its projected
 gradient |P(x - grad L_A) - x| falls below gtol (relative, see below), its L_A changes by less
-than ftol twice, or after ``inner_steps`` iterations. Outer update: lam_i <- max(0, lam_i + mu c_i),
+than ftol min(1, max(|L_A|, 1e-3)) twice (relative once L_A has fallen below its reference 1: an
+absolute test stopped every inner problem after two iterations once J was 5e-3, and the run
+crawled), or after ``inner_steps`` iterations. Outer update: lam_i <- max(0, lam_i + mu c_i),
 lam_j <- lam_j + mu c_j; mu <- 10 mu when the violation did not fall below a quarter of the last one.
 
 KKT test at every outer update (with the updated multipliers, grad L = grad J + sum lam grad c,
@@ -98,7 +100,7 @@ class Point:
 @dataclasses.dataclass(frozen=True)
 class Settings:
     """optimizer: adam or lbfgs; steps: iterations of this call; inner_steps: per outer iteration;
-    gtol: relative KKT stationarity; ctol: violation and complementarity; ftol: L_A change;
+    gtol: relative KKT stationarity; ctol: violation and complementarity; ftol: L_A change (relative below 1);
     mu0: the initial penalty; max_retries: step halvings after a failed trial run;
     max_backtracks: L-BFGS step reductions after a failed Armijo test (quadratic interpolation,
     each by a factor in [0.1, 0.5]); flat_tol, f_scale: the degeneracy test (``flatness``; J is
@@ -359,7 +361,8 @@ def solve(evaluate: Callable[[np.ndarray], Point], state: State, opt_state, lo, 
             state.stalls = 0
         state.inner += 1
         new_value, new_g = augmented(state.point, state.lam, state.mu, eq)
-        state.small_changes = state.small_changes + 1 if abs(new_value - value) < settings.ftol and not stalled else 0
+        small = abs(new_value - value) < settings.ftol * min(1.0, max(abs(value), 1e-3))
+        state.small_changes = state.small_changes + 1 if small and not stalled else 0
         inner_pg = float(np.linalg.norm(_pg(state.x, new_g, lo, hi))) / max(float(np.linalg.norm(state.point.grad)),
                                                                              state.grad0, 1e-300)
         inner_done = (stalled or inner_pg <= settings.gtol or state.small_changes >= 2
