@@ -6,8 +6,6 @@ import warnings
 
 import diffrax as dfx
 import equinox as eqx
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 import dataclasses
@@ -25,6 +23,7 @@ from ._rosenbrock import Rodas5P
 from ._results import SimulationResult, build_bounce, build_result
 from ._scales import Scene, scales
 from ._solve import SolverConfig, default_solver, kvaerno5_solver, relaxed_chord, solve
+from ._types import numbers_as_arrays
 
 __all__ = [
     "simulate",
@@ -113,12 +112,7 @@ def bounce_stop(until: str = "rebound", stop_time=None, stop_gap=None,
 _forcing = eqx.filter_jit(profile_forcing)
 
 
-def _as_arrays(tree):
-    """Python numbers as float64 arrays (NumPy: filter_jit traces them as it does jnp arrays, and
-    they cost no device dispatch each)."""
-    return jax.tree_util.tree_map(
-        lambda x: np.asarray(x, dtype=np.float64) if isinstance(x, (float, int)) and not isinstance(x, bool) else x,
-        tree)
+_as_arrays = numbers_as_arrays  # Python numbers as float64 NumPy arrays (_types)
 
 
 def _run(profile, stokes: float, config: SolverConfig, grid: GridConfig, model: Discretisation | None,

@@ -16,13 +16,13 @@ import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 import optimistix as optx
 
 from . import _aot
 from ._chord import StructuredChord
 from ._jacobian import EHLJacobian, GapGuard
 from ._rosenbrock import Rodas4
+from ._types import float64_array
 from ._bracketed import BracketedNewton
 from ._status import Status
 from ._types import Scalar
@@ -148,19 +148,11 @@ def _status(result, event_mask) -> jax.Array:
 _TRACED_FIELDS = ("rtol", "atol", "dt0", "dtmin", "t_max", "initial_position", "contact_floor", "pcoeff", "icoeff")
 
 
-def _float64(value):
-    """A float64 array of a Python or NumPy number; a traced or JAX value passes through as float64."""
-    if isinstance(value, (int, float, np.floating, np.integer, np.ndarray)):
-        return np.asarray(value, dtype=np.float64)
-    return jnp.asarray(value, dtype=jnp.float64)
-
-
 def traced_config(config: SolverConfig) -> SolverConfig:
     """The config with its float fields as float64 arrays: under filter_jit they are then
     traced, not static, so a new tolerance reuses the compiled solve instead of recompiling.
-    NumPy arrays: filter_jit traces them alike, and they cost no device dispatch each (jnp
-    arrays did: 1.0 against 0.3 ms for this function, measured on the loaded machine)."""
-    values = tuple(_float64(getattr(config, name)) for name in _TRACED_FIELDS)
+    NumPy arrays for numbers (``_types.float64_array``: no device dispatch each)."""
+    values = tuple(float64_array(getattr(config, name)) for name in _TRACED_FIELDS)
     return eqx.tree_at(lambda c: tuple(getattr(c, name) for name in _TRACED_FIELDS), config, values)
 
 

@@ -1,5 +1,9 @@
-"""Array type aliases shared by the package (jaxtyping)."""
+"""Array type aliases shared by the package (jaxtyping), and the conversion of numbers to
+float64 arrays that the jitted entry points take."""
 
+import jax
+import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 Scalar = Float[Array, ""]
@@ -8,4 +12,23 @@ Faces = Float[Array, " faces"]
 CellMatrix = Float[Array, "cells cells"]
 State = Float[Array, " state"]
 
-__all__ = ["Array", "Float", "Scalar", "Cells", "Faces", "CellMatrix", "State"]
+__all__ = ["Array", "Float", "Scalar", "Cells", "Faces", "CellMatrix", "State", "float64_array", "numbers_as_arrays"]
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
+
+
+def float64_array(value):
+    """A float64 array of a number or NumPy array (NumPy: eqx.filter_jit traces it as it does a jnp
+    array, and it costs no device dispatch: 1.0 against 0.3 ms for a solver configuration's nine
+    fields); a JAX or traced value as a float64 jnp array."""
+    if _is_number(value) or isinstance(value, np.ndarray):
+        return np.asarray(value, dtype=np.float64)
+    return jnp.asarray(value, dtype=jnp.float64)
+
+
+def numbers_as_arrays(tree):
+    """The Python and NumPy numbers among a PyTree's leaves as float64 NumPy arrays; other leaves
+    as they are."""
+    return jax.tree_util.tree_map(lambda x: np.asarray(x, dtype=np.float64) if _is_number(x) else x, tree)

@@ -367,6 +367,7 @@ def _check_loop(args) -> None:
 
 
 def _setup(args):
+    import diffrax
     from ehl_jax._checks import check_config, check_memory, check_in_range
     from ehl_jax.io import check_writable_dir
 
@@ -395,7 +396,7 @@ def _setup(args):
     threshold = args.roughness if args.roughness is not None else args.contact_threshold
     objective = from_name(args.objective, args.w_bubble, args.w_area, contact_threshold=threshold)
     grid, config = numerics(args.grid, not args.uniform, args.rtol, args.atol, args.ad_mode, len(design.names))
-    forward = type(config.adjoint).__name__ == "ForwardMode"
+    forward = isinstance(config.adjoint, diffrax.ForwardMode)
     check_memory(args.grid, parameters=len(design.names) if forward else 0, name="--grid")
     check_config(config)
     return design, objective, scene, grid, config, constraints

@@ -225,14 +225,20 @@ def test_cli_unknown_fluid_refused_before_any_folder(argv, flag, tmp_path):
     assert not out.exists()
 
 
-def test_cli_unknown_fluid_in_config_refused(tmp_path):
+def _refused_config(tmp_path, toml: str) -> str:
+    """The one error line of a run whose --config file holds ``toml``; no run folder left."""
     cfg = tmp_path / "c.toml"
-    cfg.write_text('fluid = "oil"\n')
+    cfg.write_text(toml)
     out = tmp_path / "run"
     code, _, err = _cli(["--config", str(cfg), "--out", str(out), "--steps", "0"])
     lines = [line for line in err.splitlines() if line.startswith("error:")]
-    assert code == 2 and len(lines) == 1 and "--fluid='oil'" in lines[0] and "water" in lines[0]
-    assert not out.exists()
+    assert code == 2 and len(lines) == 1 and not out.exists()
+    return lines[0]
+
+
+def test_cli_unknown_fluid_in_config_refused(tmp_path):
+    line = _refused_config(tmp_path, 'fluid = "oil"\n')
+    assert "--fluid='oil'" in line and "water" in line
 
 
 def test_cli_fluid_sets_eta_and_warns_with_the_numbers():
@@ -345,10 +351,4 @@ def test_cli_profile_names_checked(argv, message, tmp_path):
 
 
 def test_cli_ad_mode_in_config_checked(tmp_path):
-    cfg = tmp_path / "c.toml"
-    cfg.write_text('ad_mode = "sideways"\n')
-    out = tmp_path / "run"
-    code, _, err = _cli(["--config", str(cfg), "--out", str(out), "--steps", "0"])
-    lines = [line for line in err.splitlines() if line.startswith("error:")]
-    assert code == 2 and len(lines) == 1 and "--ad-mode='sideways'" in lines[0]
-    assert not out.exists()
+    assert "--ad-mode='sideways'" in _refused_config(tmp_path, 'ad_mode = "sideways"\n')
