@@ -97,6 +97,9 @@ __all__ = [
     "simulate_dimensionless",
     "smooth_bubble_volume",
     "smooth_contact_area",
+    "sealed_volume",
+    "seal",
+    "Seal",
     "solve",
     "solve_compiled",
     "solver_from_name",
@@ -191,6 +194,9 @@ _LAZY = {
     "Smoothing": ("_smooth", "Smoothing"),
     "smooth_bubble_volume": ("_smooth", "smooth_bubble_volume"),
     "smooth_contact_area": ("_smooth", "smooth_contact_area"),
+    "sealed_volume": ("_smooth", "sealed_volume"),
+    "seal": ("_smooth", "seal"),
+    "Seal": ("_smooth", "Seal"),
     "SolverConfig": ("_solve", "SolverConfig"),
     "Trajectory": ("_solve", "Trajectory"),
     "default_solver": ("_solve", "default_solver"),
@@ -266,7 +272,7 @@ if TYPE_CHECKING:
         simulate_dimensionless,
         solver_from_name,
     )
-    from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area  # noqa: E402
+    from ._smooth import Seal, Smoothing, seal, sealed_volume, smooth_bubble_volume, smooth_contact_area  # noqa: E402
     from ._solve import SolverConfig, Trajectory, default_solver, kvaerno5_solver, power_law_forcing, solve, solve_compiled, traced_config  # noqa: E402
     from ._status import Status  # noqa: E402
     from ._sweep import SweepResult, sweep  # noqa: E402

@@ -9,11 +9,20 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 import equinox as eqx
-import jax
 
 from ._dry_contact import contact_radius_at_force
 from ._dynamics import Discretisation, Forcing, StateView, film_energy, gap, pressure, split_state
-from ._smooth import Smoothing, smooth_bubble_volume, smooth_contact_area, smooth_max, soft_min
+from ._smooth import (
+    NECK_TIE,
+    Smoothing,
+    contact_area,
+    seal,
+    sealed_volume,
+    smooth_bubble_volume,
+    smooth_contact_area,
+    smooth_max,
+    soft_min,
+)
 from ._types import Cells, Scalar
 
 __all__ = [
@@ -62,11 +71,9 @@ def rim_index(h: Cells):
 
 
 def bubble_volume(model: Discretisation, h: Cells) -> Scalar:
-    """Omega = 2 pi int_0^r_rim (h - h_min) r dr with r_rim = argmin h (docs/model.md section 7)."""
-    rim = rim_index(h)
-    inside = jnp.arange(h.shape[0]) <= rim
-    excess = jnp.where(inside, h - jnp.min(h), 0.0)
-    return 2.0 * jnp.pi * jnp.sum(model.grid.weights * excess)
+    """The trapped volume [H L^2]: the liquid sealed by the outermost neck,
+    Omega = 2 pi int_0^r_seal max(h - h_seal, 0) r dr (docs/model.md section 7; ``sealed_volume``)."""
+    return sealed_volume(model.grid, h)
 
 
 def dimple_depth(h: Cells) -> Scalar:
@@ -101,11 +108,18 @@ class Observables(eqx.Module):
     """The one record of a run's end-state observables (docs/model.md sections 7 and 12).
 
     Dimensionless in the solver's units (H L^2, H, L, P, T) unless the name ends in
-    ``_physical`` (SI: m^3, m^2; NaN without a physical scene). Exact ones have the argmin and
-    the rim cut-off (their gradient jumps as the rim changes cells); ``_smooth`` ones replace
-    them by the soft minimum and a logistic rim weight, for design gradients. ``contact_area``
-    is the smooth area where the end gap is below the threshold (default 1e-3 H; a roughness
-    height in metres for physical scenes, ``value_and_grad(..., roughness=...)``).
+    ``_physical`` (SI: m^3, m^2, Pa, m; NaN without a physical scene). Exact ones select cells
+    (the necks, the cells below a threshold); ``_smooth`` ones are their design versions
+    (docs/model.md, Smoothing), with widths in the model's units.
+
+    The end gap's necks: ``r_rim``/``h_min`` the global minimum, ``r_seal``/``h_seal`` the sealing
+    neck (the outermost local minimum inside the contact region), ``seal_excess`` =
+    h_seal / h_min - 1 and ``neck_tie`` (1.0 when the two are different necks within ``NECK_TIE``
+    of each other, else 0.0). ``bubble_volume`` is the liquid sealed by that neck.
+    ``contact_area_exact`` is the area where the end gap is below the threshold (default 1e-3 H;
+    a roughness height for physical scenes, ``value_and_grad(..., roughness=...)``),
+    ``contact_area`` its smooth version (a logistic edge of ``Smoothing.area_fraction`` of the
+    threshold).
 
     Over the approach (the saved times and the end state): ``p_peak`` the exact peak pressure,
     ``p_peak_smooth`` its smooth maximum (log-sum-exp over times and cells at the temperature
@@ -122,14 +136,21 @@ class Observables(eqx.Module):
     h_min: Scalar
     h_min_smooth: Scalar
     r_rim: Scalar
+    r_seal: Scalar
+    h_seal: Scalar
+    seal_excess: Scalar
+    neck_tie: Scalar
     h_center: Scalar
     u_center: Scalar
     p_max: Scalar
     r_p_max: Scalar
     contact_area: Scalar
+    contact_area_exact: Scalar
     bubble_volume_physical: Scalar
     bubble_volume_smooth_physical: Scalar
     contact_area_physical: Scalar
+    contact_area_exact_physical: Scalar
+    r_seal_physical: Scalar
     p_peak: Scalar
     p_peak_smooth: Scalar
     p_peak_physical: Scalar
@@ -152,9 +173,12 @@ def observe(trajectory, forcing: Forcing, model: Discretisation, scales=None, sm
     h = gap(state, forcing)
     p = pressure(state, model)
     r = model.grid.centres
+    neck = seal(model.grid, h)
     volume = bubble_volume(model, h)
     smooth_volume = smooth_bubble_volume(model.grid, h, smoothing)
-    area = smooth_contact_area(model.grid, h, contact_threshold)
+    area = smooth_contact_area(model.grid, h, contact_threshold, smoothing.area_fraction)
+    area_exact = contact_area(model.grid, h, contact_threshold)
+    tie = (neck.index != neck.rim_index) & (neck.excess <= NECK_TIE)
     volume_unit = jnp.nan if scales is None else scales.volume
     area_unit = jnp.nan if scales is None else scales.radius**2
     length_unit = jnp.nan if scales is None else scales.radius
@@ -177,14 +201,21 @@ def observe(trajectory, forcing: Forcing, model: Discretisation, scales=None, sm
         h_min=jnp.min(h),
         h_min_smooth=soft_min(model.grid, h, smoothing)[0],
         r_rim=r[jnp.argmin(h)],
+        r_seal=neck.r,
+        h_seal=neck.h,
+        seal_excess=neck.excess,
+        neck_tie=jnp.where(tie, 1.0, 0.0),
         h_center=h[0],
         u_center=state.displacement[0],
         p_max=jnp.max(p),
         r_p_max=r[jnp.argmax(p)],
         contact_area=area,
+        contact_area_exact=area_exact,
         bubble_volume_physical=volume * volume_unit,
         bubble_volume_smooth_physical=smooth_volume * volume_unit,
         contact_area_physical=area * area_unit,
+        contact_area_exact_physical=area_exact * area_unit,
+        r_seal_physical=neck.r * length_unit,
         p_peak=peak,
         p_peak_smooth=peak_smooth,
         p_peak_physical=peak * pressure_unit,
@@ -195,7 +226,3 @@ def observe(trajectory, forcing: Forcing, model: Discretisation, scales=None, sm
         tip_volume=tip,
         tip_volume_physical=tip * volume_unit,
     )
-
-
-def observables_to_floats(observables: Observables) -> Observables:
-    return jax.tree_util.tree_map(float, observables)

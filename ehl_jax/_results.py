@@ -12,6 +12,7 @@ from ._bounce import BounceObservables, BounceTrajectory, bounce_observables
 from ._dynamics import Discretisation, Forcing, film_energy, gap, pressure, split_state
 from ._observables import Observables, elastic_energy, force, kinetic_energy, observe, total_energy
 from ._scales import Scales
+from ._smooth import NECK_TIE
 from ._solve import Trajectory, solver_message
 from ._status import BOUNCE_SUCCESSES, Status
 
@@ -119,6 +120,8 @@ class SimulationResult(eqx.Module):
     bubble_volume: float
     dimple_depth: float
     r_rim: float
+    r_seal: float
+    h_seal: float
     h_min: float
     h_center: float
     p_max: float
@@ -137,6 +140,22 @@ class SimulationResult(eqx.Module):
     @property
     def ok(self) -> bool:
         return self.status in ("rebound", "contact")
+
+    @property
+    def neck_tie(self) -> bool:
+        """The end gap has two necks within ``NECK_TIE`` of each other (the global minimum at
+        ``r_rim`` and the sealing neck at ``r_seal``): which one touches first may change with
+        the speed, the viscosity or the grid, while the sealed volume does not jump."""
+        return self.observables is not None and bool(self.observables.neck_tie)
+
+    @property
+    def neck_message(self) -> str:
+        """What ``neck_tie`` means for this run (empty when there is no tie)."""
+        if not self.neck_tie:
+            return ""
+        return (f"two necks within {NECK_TIE:.0%} of each other: the global minimum h_min = {self.h_min:.4g} at "
+                f"r = {self.r_rim:.4g} and the sealing neck h_seal = {self.h_seal:.4g} at r = {self.r_seal:.4g}; "
+                "the trapped volume is the liquid sealed by the outer one")
 
     @property
     def under_resolved(self) -> bool:
@@ -172,7 +191,7 @@ _FAILED_NAN = ("bubble_volume", "bubble_volume_smooth", "dimple_depth", "bubble_
                "bubble_volume_smooth_physical")
 
 # the result's end-state scalars that are the observables record's own (copied from it)
-_FROM_OBSERVABLES = ("bubble_volume", "dimple_depth", "r_rim", "h_min", "h_center", "p_max", "r_p_max", "u_center")
+_FROM_OBSERVABLES = ("bubble_volume", "dimple_depth", "r_rim", "r_seal", "h_seal", "h_min", "h_center", "p_max", "r_p_max", "u_center")
 
 # the scalar fields of a result, in their order (result.json and the tables read them)
 SCALAR_FIELDS = _scalar_fields(SimulationResult)

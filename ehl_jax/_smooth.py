@@ -1,21 +1,21 @@
-"""Smooth design objectives of the end gap (docs/model.md section 7 and its smooth version).
+"""The trapped volume sealed by the outermost neck, and the smooth design objectives of the end gap.
 
-The exact bubble volume has an argmin (the rim) and a cut-off at the rim; both make its
-gradient jump when the rim moves from one cell to the next. The smooth versions replace
+The exact observables (docs/model.md, [Trapped bubble](model.md#7-trapped-bubble)) select cells:
+the sealing neck is the outermost local minimum of the end gap inside the contact region, and the
+trapped volume is the liquid above that neck's level,
 
-    h_min  by a soft-min    h_s = -eps_h log sum_j exp(-h_j / eps_h)
-    r_rim  by a soft-argmin r_s = sum_j r_j softmax(-h / eps_h)_j
-    1(r < r_rim) by a logistic weight  s_j = a(r_s) / (1 + exp((r_j - r_s)/eps_r)),
-                 a(r_s) = tanh^2((r_s - r_1)/eps_r)
+    Omega = 2 pi sum_{j <= s} w_j max(h_j - h_s, 0).
 
-(r_1 the first cell centre). The axis factor a makes the volume vanish when the soft rim sits
-on the axis (a cone, no bubble), where the bare logistic would still weigh the first cells by
-about 1/2 and leave a floor of order (cell size)^3; away from the axis a = 1 to round-off.
+Their smooth versions ([Smoothing](model.md#smoothing)) keep the neck's cell s but replace what
+jumps when the neck moves from one cell to the next, with widths in the model's own units
+(H and L, never a fraction of a grid quantity), so that they converge with the grid:
 
-(the widths are differentiated too, so that the gradient is that of the function whose
-values are reported and finite differences check it). Defaults are tied to
-the grid: eps_h = 2e-3 h_min (a couple of cells' worth of gap variation at the neck) and
-eps_r = the width of the cell at the rim. All functions are jax and differentiate in h.
+    (r_s, h_s)      -> the vertex (r_v, h_v) of the parabola through the cells s-1, s, s+1
+    max(x, 0)       -> eps_h log(1 + exp(x / eps_h))                     (softplus)
+    1(r_j <= r_s)   -> tanh^2(r_v / eps_r) / (1 + exp((r_j - r_v) / eps_r))
+
+All functions are jax and differentiate in h; the cell indices are integers (no gradient), the
+values read at them carry it.
 """
 
 from __future__ import annotations
@@ -24,30 +24,135 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ._types import Cells, Scalar
 from ._grid import RadialGrid
+from ._types import Cells, Scalar
 
-__all__ = ["Smoothing", "soft_min", "smooth_max", "smooth_bubble_volume", "smooth_contact_area"]
+__all__ = [
+    "Smoothing",
+    "Seal",
+    "SEAL_REGION",
+    "NECK_TIE",
+    "seal",
+    "parabolic_minimum",
+    "sealed_volume",
+    "soft_min",
+    "smooth_max",
+    "smooth_bubble_volume",
+    "smooth_contact_area",
+    "contact_area",
+]
+
+# the contact region: the cells out to the last one whose gap is at most SEAL_REGION h_min (the
+# same 2 h_min as the neck count of the resolution check, docs/model.md section 16)
+SEAL_REGION = 2.0
+# two necks whose levels differ by less than NECK_TIE h_min are reported as a tie
+NECK_TIE = 0.05
+# the logistic edge of the smooth contact area, in units of its threshold
+AREA_FRACTION = 0.02
+# a step down by less than this fraction of h_min is a flat, not a descent (round-off guard)
+_FLAT = 1e-9
 
 
 class Smoothing(eqx.Module):
-    """Widths of the smooth objectives: gap_fraction (eps_h / h_min), rim_cells (eps_r in
-    cells at the rim) and peak_fraction (the temperature of the smooth maxima over the
-    approach, tau / max)."""
+    """Widths of the smooth objectives, in the model's units.
 
-    gap_fraction: float = 2e-3
-    rim_cells: float = 1.0
+    Attributes:
+        gap_width: eps_h [H], the softplus width of max(h - h_seal, 0).
+        rim_width: eps_r [L], the logistic width of the cut-off at the sealing neck.
+        peak_fraction: tau / max, the temperature of the smooth maxima over the approach.
+        area_fraction: the logistic edge of the smooth contact area, as a fraction of its
+            threshold height.
+    """
+
+    gap_width: float = 1e-5
+    rim_width: float = 1e-3
     peak_fraction: float = 1e-3
+    area_fraction: float = AREA_FRACTION
+
+
+class Seal(eqx.Module):
+    """The end gap's necks: ``index`` (int) and ``r``, ``h`` of the sealing neck (the outermost
+    local minimum inside the contact region), ``rim_index`` of the global minimum, ``h_min``."""
+
+    index: jax.Array
+    r: Scalar
+    h: Scalar
+    rim_index: jax.Array
+    h_min: Scalar
+
+    @property
+    def excess(self) -> Scalar:
+        """(h_seal - h_min) / h_min: 0 when the seal is the global minimum."""
+        return self.h / self.h_min - 1.0
+
+
+def seal(grid: RadialGrid, h: Cells, region: float = SEAL_REGION) -> Seal:
+    """The sealing neck of an end gap (docs/model.md section 7).
+
+    The contact region is the cells j <= j_c, j_c the last cell with h_j <= region * h_min. The
+    seal is the outermost local minimum of h in it: with s0 the last cell of the region where h
+    steps down (h_j < h_{j-1}; s0 = 0 if none), s = argmin of h over [s0, j_c] (h rises from
+    s0 to j_c, up to round-off flats).
+
+    Args:
+        grid: the ring cells.
+        h: the end gap on the cells [H].
+        region: the contact region's height, in units of h_min.
+
+    Returns:
+        A ``Seal``; ``index == rim_index`` when the gap has one minimum in the region.
+    """
+    cells = jnp.arange(h.shape[0])
+    h_min = jnp.min(h)
+    region_end = jnp.max(jnp.where(h <= h_min + (region - 1.0) * jnp.abs(h_min), cells, 0))
+    steps_down = jnp.concatenate([jnp.ones(1, dtype=bool), h[1:] < h[:-1] - _FLAT * jnp.abs(h_min)])
+    start = jnp.max(jnp.where(steps_down & (cells <= region_end), cells, 0))
+    index = jnp.argmin(jnp.where((cells >= start) & (cells <= region_end), h, jnp.inf))
+    return Seal(index=index, r=grid.centres[index], h=h[index], rim_index=jnp.argmin(h), h_min=h_min)
+
+
+def parabolic_minimum(grid: RadialGrid, h: Cells, index) -> tuple[Scalar, Scalar]:
+    """(r_v, h_v): the vertex of the parabola through the cells index-1, index, index+1.
+
+    On the axis (index 0) r_v = 0 and h_v = h_1 (the innermost cell's value); at the last cell, or where the parabola is not convex or its vertex
+    leaves [r_{index-1}, r_{index+1}], the cell itself. Continuous in h up to O(dr^3) as the
+    minimum moves from one cell to the next.
+    """
+    r = grid.centres
+    last = h.shape[0] - 1
+    i = jnp.clip(index, 1, last - 1)
+    x0, x1, x2 = r[i - 1], r[i], r[i + 1]
+    y0, y1, y2 = h[i - 1], h[i], h[i + 1]
+    slope01 = (y1 - y0) / (x1 - x0)
+    curvature = ((y2 - y1) / (x2 - x1) - slope01) / (x2 - x0)
+    safe = jnp.where(curvature > 0, curvature, 1.0)
+    x = 0.5 * (x0 + x1) - slope01 / (2.0 * safe)
+    y = y0 + slope01 * (x - x0) + safe * (x - x0) * (x - x1)
+    good = (curvature > 0) & (x >= x0) & (x <= x2) & (index < last) & (index > 0)
+    cell_r, cell_h = jnp.where(index == 0, 0.0, r[index]), h[index]
+    return jnp.where(good, x, cell_r), jnp.where(good, jnp.minimum(y, cell_h), cell_h)
+
+
+def sealed_volume(grid: RadialGrid, h: Cells, region: float = SEAL_REGION) -> Scalar:
+    """Omega = 2 pi sum_{j <= s} w_j max(h_j - h_s, 0) [H L^2], s the sealing neck (``seal``).
+
+    Equals 2 pi sum_{j <= j*} w_j (h_j - h_min), j* = argmin h, when the gap has one minimum in
+    the contact region; 0 for a seal on the axis (a cone).
+    """
+    neck = seal(grid, h, region)
+    inside = jnp.arange(h.shape[0]) <= neck.index
+    excess = jnp.where(inside, jnp.maximum(h - neck.h, 0.0), 0.0)
+    return 2.0 * jnp.pi * jnp.sum(grid.weights * excess)
 
 
 def soft_min(grid: RadialGrid, h: Cells, smoothing: Smoothing = Smoothing()):
-    """(h_s, r_s): soft minimum of the gap, -eps log sum_j exp(-h_j/eps), and the soft
-    position of the rim, sum_j r_j softmax(-h/eps)_j. h_s lies below min h by at most
-    eps log(number of cells within a few eps of the minimum)."""
-    width = smoothing.gap_fraction * jnp.min(h)
-    logits = -h / width
-    h_soft = -width * jax.nn.logsumexp(logits)
-    return h_soft, jnp.sum(jax.nn.softmax(logits) * grid.centres)
+    """(h_v, r_v): the smooth minimum of the gap, the parabolic vertex at its argmin
+    (``parabolic_minimum``): within O(dr^3) of continuous as the minimum changes cells, and
+    continuous when two necks exchange the global minimum. ``smoothing`` is unused (kept for the
+    signature of the other smooth objectives)."""
+    del smoothing
+    r_v, h_v = parabolic_minimum(grid, h, jnp.argmin(h))
+    return h_v, r_v
 
 
 def smooth_max(values, mask, fraction) -> Scalar:
@@ -61,21 +166,30 @@ def smooth_max(values, mask, fraction) -> Scalar:
     return tau * jax.nn.logsumexp(logits)
 
 
-def _rim_width(grid: RadialGrid, r_rim: Scalar, smoothing: Smoothing) -> Scalar:
-    sizes = grid.faces[1:] - grid.faces[:-1]
-    return smoothing.rim_cells * jnp.interp(r_rim, grid.centres, sizes)
+def smooth_bubble_volume(grid: RadialGrid, h: Cells, smoothing: Smoothing = Smoothing(),
+                         region: float = SEAL_REGION) -> Scalar:
+    """The smooth sealed volume [H L^2] (docs/model.md, Smoothing):
+
+        Omega_s = 2 pi tanh^2(r_v / eps_r) sum_j w_j sigma((r_v - r_j) / eps_r)
+                  eps_h softplus((h_j - h_v) / eps_h),
+
+    (r_v, h_v) the parabolic vertex at the sealing neck. Tends to ``sealed_volume`` as the widths
+    and the cells shrink; 0 with the seal on the axis.
+    """
+    neck = seal(grid, h, region)
+    r_v, h_v = parabolic_minimum(grid, h, neck.index)
+    eps_h, eps_r = smoothing.gap_width, smoothing.rim_width
+    inside = jnp.tanh(r_v / eps_r) ** 2 * jax.nn.sigmoid((r_v - grid.centres) / eps_r)
+    excess = eps_h * jax.nn.softplus((h - h_v) / eps_h)
+    return 2.0 * jnp.pi * jnp.sum(grid.weights * inside * excess)
 
 
-def smooth_bubble_volume(grid: RadialGrid, h: Cells, smoothing: Smoothing = Smoothing()) -> Scalar:
-    """Omega_s = 2 pi sum_j w_j (h_j - h_s) s_j (zero with the rim on the axis); tends to the exact Omega as the widths vanish."""
-    h_soft, r_soft = soft_min(grid, h, smoothing)
-    width = _rim_width(grid, r_soft, smoothing)
-    axis_factor = jnp.tanh((r_soft - grid.centres[0]) / width) ** 2
-    inside = axis_factor * jax.nn.sigmoid((r_soft - grid.centres) / width)
-    return 2.0 * jnp.pi * jnp.sum(grid.weights * (h - h_soft) * inside)
+def contact_area(grid: RadialGrid, h: Cells, threshold) -> Scalar:
+    """Exact contact area [L^2]: 2 pi sum_j w_j 1(h_j < threshold), ``threshold`` in H."""
+    return 2.0 * jnp.pi * jnp.sum(jnp.where(h < threshold, grid.weights, 0.0))
 
 
-def smooth_contact_area(grid: RadialGrid, h: Cells, threshold, width_fraction: float = 0.1) -> Scalar:
+def smooth_contact_area(grid: RadialGrid, h: Cells, threshold, width_fraction: float = AREA_FRACTION) -> Scalar:
     """Area (in L^2) where the gap is below ``threshold`` (e.g. a roughness height, in H),
     with a logistic edge of width ``width_fraction * threshold``."""
     threshold = jnp.asarray(threshold)

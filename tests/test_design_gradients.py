@@ -67,10 +67,11 @@ def test_reverse_matches_forward_mode(objective):
     fwd = value_and_grad_dimensionless(objective, 3.0, 1000.0, model=model, config=forward)
     # the same derivative of the same discrete program up to rounding; through Rodas4's stage
     # solves the forward mode solves with I - gamma h J and the reverse mode with its transpose
-    # (stiff: rounding grows with its condition): measured 1.1e-8 (n) and 2.3e-7 (St) apart for
-    # bubble_volume, so 1e-6 as the Rosenbrock tests allow
+    # (stiff: rounding grows with its condition). Measured for the sealed bubble_volume with
+    # jax 0.10.2 / diffrax 0.7.2: 1.27e-6 apart in d/dn (the Rodas4 mode gap at tight tolerance,
+    # which Kvaerno5 does not have); 3e-6 bounds it, still 1e-5 below the FD checks' tolerance
     for name in ("n", "stokes"):
-        assert rev.gradient[name] == pytest.approx(fwd.gradient[name], rel=1e-6)
+        assert rev.gradient[name] == pytest.approx(fwd.gradient[name], rel=3e-6)
 
 
 def test_event_time_gradient_matches_implicit_function_formula():

@@ -129,6 +129,12 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):
         raise _UsageError(self, message)
 
+    def _get_values(self, action, arg_strings):
+        # "--flag=--": argparse drops the "--" and hands the flag's type an empty list
+        if action.nargs is None and action.option_strings and not [a for a in arg_strings if a != "--"]:
+            self.error(f"argument {'/'.join(action.option_strings)}: expected one value, got '--'")
+        return super()._get_values(action, arg_strings)
+
 
 def _add_point(p) -> None:
     """--n, --stokes and the physical flags, shared by simulate and gradient."""

@@ -145,6 +145,9 @@ def result_to_dict(result: SimulationResult, **extra) -> dict:
     out["under_resolved"] = result.under_resolved
     if result.under_resolved:
         out["resolution_message"] = result.resolution_message
+    out["neck_tie"] = result.neck_tie
+    if result.neck_tie:
+        out["neck_message"] = result.neck_message
     if result.scales is not None:
         out["scales"] = scales_to_dict(result.scales)
         out["bubble_volume_physical"] = result.bubble_volume_physical
