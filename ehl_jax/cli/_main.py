@@ -775,11 +775,14 @@ def _resolve_accuracy(args, n, stokes, explicit_grid: bool) -> None:
 
 
 def _resolution_warning(result) -> None:
-    """A 'warning:' line on stderr when the run's neck is under-resolved (result.neck_cells)."""
+    """'warning:' lines on stderr when the run's neck is under-resolved (result.neck_cells) and
+    when its end gap has two necks within NECK_TIE of each other (result.neck_tie)."""
     if result.under_resolved:
         cells = len(result.r)
         print(f"warning: {result.resolution_message}; rerun with more cells (--grid {2 * cells} or more, or "
               "--accuracy)", file=sys.stderr)
+    if result.neck_tie:
+        print(f"warning: {result.neck_message}", file=sys.stderr)
 
 
 def _run_scene(scene, n, stokes, grid, config, film=None, **stops):
