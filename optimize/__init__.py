@@ -33,6 +33,10 @@ __all__ = [
     "resume",
     "run",
     "soft_scene",
+    "RobustRanges",
+    "parse_ranges",
+    "robustness_check",
+    "run_robust",
 ]
 
 # imported on first use (PEP 562): ehl-optimize --help needs no JAX
@@ -56,6 +60,10 @@ _LAZY = {
     "from_name": ("objectives", "from_name"),
     "default_scene": ("scene", "default_scene"),
     "soft_scene": ("scene", "soft_scene"),
+    "RobustRanges": ("robust", "RobustRanges"),
+    "parse_ranges": ("robust", "parse_ranges"),
+    "robustness_check": ("robust", "robustness_check"),
+    "run_robust": ("robust", "run_robust"),
 }
 
 
@@ -81,4 +89,5 @@ if TYPE_CHECKING:
     from .family import TwoPowerDesign, value_and_grad_family
     from .loop import History, make_optimizer, numerics, resume, run
     from .objectives import Evaluation, Objective, bubble, combined, contact, from_name
+    from .robust import RobustRanges, parse_ranges, robustness_check, run_robust
     from .scene import default_scene, soft_scene

@@ -148,6 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
                            "p_peak:50e3,75e3,100e3), pareto.json and pareto.png under --out")
     post.add_argument("--workers", type=int, default=None, metavar="K",
                       help="run the starts or levels on a local Dask cluster of K workers (default: serially here)")
+    from .robust import add_arguments
+
+    add_arguments(p.add_argument_group("robust design and the robustness check"))
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"run folder (default {DEFAULT_OUT})")
     p.add_argument("--resume", action="store_true", help="continue the run in --out for --steps more iterations")
     p.add_argument("--no-cache", action="store_true",
@@ -488,6 +491,9 @@ def _prepare(args) -> None:
 def main(argv=None) -> int:
     try:
         args = _parse_args(argv)
+        from .robust import check_arguments
+
+        robust = check_arguments(args)
     except _UsageError as exc:
         build_parser().print_usage(sys.stderr)
         print(f"error: {exc}", file=sys.stderr)
@@ -535,7 +541,10 @@ def main(argv=None) -> int:
                 history = run(design, objective, scene, args.optimizer, constraints=constraints, hold=args.hold,
                               learning_rate=args.lr, steps=args.steps, inner_steps=args.inner_steps, ftol=args.ftol,
                               gtol=args.gtol, ctol=args.ctol, max_retries=args.max_retries, grid=grid, config=config,
-                              out=args.out, plots=not args.no_plots, outputs=outputs)
+                              out=args.out, plots=not args.no_plots, outputs=outputs, robust=robust)
+        from .robust import after_run
+
+        after_run(history, args)
     except (ValueError, OSError) as exc:  # OSError: the run folder could not be written
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -344,6 +344,7 @@ def run(
     plots: bool = True,
     log: Callable[[str], None] | None = print,
     outputs: "Outputs | None" = None,
+    robust=None,
 ) -> History:
     """Minimise ``objective`` over ``design`` from the design of ``scene``, under ``constraints``
     (``problem.Constraint``s) and the held quantity ``hold`` (see ``problem_of``).
@@ -355,8 +356,16 @@ def run(
     tolerances). out: a run folder (written as the run goes; must not hold a previous run: use
     ``resume``). outputs: what the finished run adds (``Outputs``: the SLSQP cross-check, the
     fine re-run, the sensitivity map; default: none of them, profile.csv and ``plots``). Returns
-    the History.
+    the History. robust: ranges of scene fields (``robust.RobustRanges`` or "V=0.08:0.12,..."):
+    minimise the worst case over their samples instead (``robust.run_robust``).
     """
+    if robust is not None:
+        from .robust import run_robust
+
+        return run_robust(design, objective, scene, robust, optimizer, constraints=constraints, hold=hold,
+                          hold_radius=hold_radius, learning_rate=learning_rate, steps=steps, inner_steps=inner_steps,
+                          ftol=ftol, gtol=gtol, ctol=ctol, max_retries=max_retries, grid=grid, config=config, out=out,
+                          plots=plots, log=log, outputs=outputs)
     from ehl_jax._checks import check_count, check_positive
 
     check_count("steps", steps, minimum=0)
