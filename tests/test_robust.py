@@ -1,0 +1,149 @@
+"""Robust design and the robustness check (optimize.robust): the ranges' parsing and refusals
+(ValueError in the API, one error line and exit 2 in the CLI), a tiny epigraph design on a coarse
+grid whose worst case bounds every sample and whose best.json records the ranges, and the
+robustness check of a fixed design against independent ehl_jax.simulate runs at its samples."""
+
+import contextlib
+import io
+import json
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import ehl_jax
+import optimize
+from optimize.cli import main
+from optimize.design import PowerLawDesign
+from optimize.loop import numerics
+from optimize.robust import FRAGILE_RATIO, _spread, default_ranges, parse_ranges, robustness_check
+
+
+def _cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_parse_good_ranges_and_aliases():
+    r = parse_ranges("V=0.08:0.12,eta=0.8e-3:1.2e-3")
+    assert r.fields == ("approach_speed", "viscosity") and r.lows == (0.08, 0.8e-3) and r.highs == (0.12, 1.2e-3)
+    assert len(r.corners()) == 4 and r.centre() == pytest.approx({"approach_speed": 0.1, "viscosity": 1e-3})
+    assert len(r.design_samples()) == 5  # 2^d corners and the centre
+    assert parse_ranges("approach_speed=0.1:0.2").fields == parse_ranges("V0=0.1:0.2").fields == ("approach_speed",)
+    assert parse_ranges("m=1e-3:2e-3,e-star=1e6:2e6,nu=0.3:0.5").fields == ("mass", "e_star", "poisson")
+    assert parse_ranges({"eta": (1e-3, 2e-3)}).fields == ("viscosity",)
+    # the Sobol points: fixed by the seed, inside the box
+    pts = r.space_filling(8)
+    assert pts == r.space_filling(8) and all(0.08 <= p["approach_speed"] <= 0.12 for p in pts)
+    # E is the Young modulus: E* = E / (1 - nu^2) at the sample's nu
+    scene = optimize.default_scene(n=2.0)
+    e = parse_ranges("E=1e6:2e6")
+    s = e.scene_at(scene, {"young": 1e6})
+    assert float(s.e_star) == pytest.approx(1e6 / (1 - float(scene.poisson) ** 2))
+    d = default_ranges(scene)
+    assert d.lows == pytest.approx((0.9 * float(scene.approach_speed), 0.9 * float(scene.viscosity)))
+
+
+@pytest.mark.parametrize("text, words", [
+    ("V=0.1:0.1", ("V=0.1:0.1", "empty")),
+    ("V=0.12:0.08", ("V=0.12:0.08", "reversed")),
+    ("V=-0.1:0.1", ("V=-0.1:0.1", "> 0")),
+    ("eta=0:1e-3", ("eta=0:1e-3", "> 0")),
+    ("nu=0.3:0.7", ("nu=0.3:0.7", "Poisson")),
+    ("X=1:2", ("X=1:2", "unknown field 'X'", "allowed are V")),
+    ("n=1:2", ("n=1:2", "design variable", "allowed are")),
+    ("V=0.1", ("V=0.1", "FIELD=LOW:HIGH")),
+    ("V=a:0.2", ("V=a:0.2", "numbers")),
+    ("", ("empty",)),
+    ("V=0.1:0.2,V0=0.1:0.3", ("twice",)),
+])
+def test_bad_ranges_refused(text, words):
+    with pytest.raises(ValueError) as info:
+        parse_ranges(text)
+    message = str(info.value)
+    assert message.startswith("--robust") and "\n" not in message
+    for word in words:
+        assert word in message
+
+
+@pytest.mark.parametrize("text", ["V=0.1:0.1", "V=0.12:0.08", "V=-0.1:0.1", "X=1:2"])
+def test_cli_bad_ranges_exit_2_one_line(tmp_path, text):
+    code, out, err = _cli(["--robust", text, "--out", str(tmp_path / "r")])
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --robust ")
+    assert not (tmp_path / "r").exists()
+
+
+def test_cli_robust_refuses_clashing_flags(tmp_path):
+    code, _, err = _cli(["--robust", "V=0.04:0.06", "--starts", "2", "--out", str(tmp_path / "r")])
+    assert code == 2 and err.strip() == "error: --robust: not with --starts"
+    code, _, err = _cli(["--check-ranges", "V=1:0.5", "--out", str(tmp_path / "r")])
+    assert code == 2 and err.strip().startswith("error: --check-ranges V=1:0.5: reversed")
+
+
+def test_fragile_rule():
+    assert _spread([1.0, 2.9], None)["ratio"] == pytest.approx(2.9)
+    assert _spread([1.0, 3.5], None)["ratio"] > FRAGILE_RATIO
+    # below the floor (1e-3 of the reference) a value counts as the floor; all below: no spread
+    assert _spread([0.0, 2e-3], 1.0)["ratio"] == pytest.approx(2.0)
+    assert _spread([0.0, 5e-4], 1.0)["ratio"] == 1.0
+    assert _spread([0.0, 1.0], None)["ratio"] == math.inf
+
+
+def test_tiny_robust_design(tmp_path):
+    """Power law on 32 cells over V = 0.04..0.06 m/s (2 corners and the centre), 2 steps."""
+    out = tmp_path / "robust"
+    code, text, err = _cli(["--robust", "V=0.04:0.06", "--grid", "32", "--steps", "2", "--inner-steps", "2",
+                            "--no-plots", "--no-robustness-check", "--out", str(out)])
+    assert code == 0, err
+    assert "robust: worst case over 3 samples" in text
+    best = json.loads((out / "best.json").read_text())
+    rob = best["robust"]
+    assert rob["ranges"] == {"approach_speed": [0.04, 0.06]} and rob["sample_count"] == 3
+    values = rob["sample_objectives"]
+    assert len(values) == 3 and all(math.isfinite(v) for v in values)
+    assert rob["worst_case_objective"] == max(values) and all(rob["worst_case_objective"] >= v for v in values)
+    assert [s["values"]["approach_speed"] for s in rob["samples"]] == pytest.approx([0.04, 0.06, 0.05])
+    # the epigraph variable is the run's objective, and the best iterate is feasible: t >= J_i - ctol
+    assert best["objective"] == pytest.approx(best["x"][-1])
+    assert all(v <= best["x"][-1] + 5e-3 for v in values)
+    config = json.loads((out / "config.json").read_text())
+    assert config["robust"]["ranges"] == {"approach_speed": [0.04, 0.06]}
+    assert not (out / "robustness.json").exists()
+
+
+def test_robustness_check_matches_independent_runs(tmp_path):
+    """The check of a fixed power law n = 2.5 over V and eta (+-10 %): JSON and PNG written, and
+    every sample's exact trapped volume and peak pressure those of its own ehl_jax.simulate."""
+    design = PowerLawDesign(vary=("n",), normalise=7.1e-3)
+    scene = optimize.default_scene(n=2.5)
+    params = design.floats(np.array([2.5]), scene)
+    grid, config = numerics(32)
+    rec = robustness_check((design, params), scene, None, grid=grid, config=config, out=tmp_path, plots=True)
+    data = json.loads((tmp_path / "robustness.json").read_text())
+    assert (tmp_path / "robustness.png").stat().st_size > 1000
+    assert data["sample_count"] == 1 + 4 + 8 and data["fragile"] is rec["fragile"]
+    assert [r["kind"] for r in data["samples"]][:5] == ["design", "corner", "corner", "corner", "corner"]
+    v0, eta0 = float(scene.approach_speed), float(scene.viscosity)
+    for row in data["samples"]:
+        v = row["values"]["approach_speed"]
+        eta = row["values"]["viscosity"]
+        assert 0.9 * v0 - 1e-15 <= v <= 1.1 * v0 + 1e-15 and 0.9 * eta0 - 1e-15 <= eta <= 1.1 * eta0 + 1e-15
+        independent = ehl_jax.Scene(n=2.5, k=params["k"], approach_speed=v, mass=scene.mass, e_star=scene.e_star,
+                                    viscosity=eta, density=scene.density, poisson=scene.poisson)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the samples' validity warnings
+            run = ehl_jax.simulate(independent, grid=grid, config=config)
+        assert row["status"] == run.status
+        assert row["bubble_volume_m3"] == pytest.approx(float(run.observables.bubble_volume_physical), rel=1e-9)
+        assert row["p_peak_Pa"] == pytest.approx(float(run.observables.p_peak_physical), rel=1e-9)
+        assert row["contact_area_m2"] == pytest.approx(float(run.observables.contact_area_physical), rel=1e-9,
+                                                       abs=1e-30)
+    bubbles = [r["bubble_volume_m3"] for r in data["samples"]]
+    assert data["spread"]["bubble_volume_m3"]["min"] == min(bubbles)
+    assert data["spread"]["bubble_volume_m3"]["max"] == max(bubbles)
+    assert data["fragile"] == (max(bubbles) / min(bubbles) > FRAGILE_RATIO)
