@@ -572,8 +572,9 @@ def _one(scene, grid, config, threshold, constraints) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the validity warnings of the samples: in the record instead
         try:
-            model = ehl_jax.scene_model(scene, grid)
-            res = ehl_jax.simulate(scene, grid=grid, config=config, model=model)
+            res = ehl_jax.simulate(scene, grid=grid, config=config)
+            # the cells of that run (its grid: scene_model builds the same), for the area at the threshold
+            model = ehl_jax.scene_model(scene, grid) if threshold and scene.body_radius is None else None
         except (ValueError, RuntimeError) as exc:
             return {"status": "refused", "message": str(exc), "bubble_volume_m3": None, "p_peak_Pa": None,
                     "contact_area_m2": None, "contact_area_exact_m2": None, "contact_area_at_threshold_m2": None,
@@ -590,7 +591,7 @@ def _one(scene, grid, config, threshold, constraints) -> dict:
                bubble_volume_smooth_m3=num("bubble_volume_smooth_physical"), p_peak_Pa=num("p_peak_physical"),
                p_peak_smooth_Pa=num("p_peak_smooth_physical"), contact_area_m2=num("contact_area_physical"),
                contact_area_exact_m2=num("contact_area_exact_physical"),
-               contact_area_at_threshold_m2=_exact_area(model, res.h, sc, threshold) if threshold else None,
+               contact_area_at_threshold_m2=None if model is None else _exact_area(model, res.h, sc, threshold),
                stokes=float(sc.stokes))
     cons = {}
     for con in constraints:

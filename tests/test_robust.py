@@ -4,11 +4,13 @@ grid whose worst case bounds every sample and whose best.json records the ranges
 robustness check of a fixed design against independent ehl_jax.simulate runs at its samples."""
 
 import contextlib
+import dataclasses
 import io
 import json
 import math
 import warnings
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -16,8 +18,18 @@ import ehl_jax
 import optimize
 from optimize.cli import main
 from optimize.design import PowerLawDesign
+from optimize.lagrangian import Point, Settings, State, make_optimizer, solve
 from optimize.loop import numerics
-from optimize.robust import FRAGILE_RATIO, _spread, default_ranges, parse_ranges, robustness_check
+from optimize.problem import Constraint
+from optimize.robust import (
+    FRAGILE_RATIO,
+    RobustProblem,
+    _epigraph_design_class,
+    _spread,
+    default_ranges,
+    parse_ranges,
+    robustness_check,
+)
 
 
 def _cli(argv):
@@ -147,3 +159,38 @@ def test_robustness_check_matches_independent_runs(tmp_path):
     assert data["spread"]["bubble_volume_m3"]["min"] == min(bubbles)
     assert data["spread"]["bubble_volume_m3"]["max"] == max(bubbles)
     assert data["fragile"] == (max(bubbles) / min(bubbles) > FRAGILE_RATIO)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Sample:
+    """An analytic sample problem: J = (x - a)^2, the constraints' residuals of g = x."""
+
+    a: float
+    constraints: tuple = ()
+    point_hold: object = None
+
+    def evaluate(self, x):
+        c = [con.residual(float(x[0])) for con in self.constraints]
+        jac = [[con.slope()] for con in self.constraints]
+        return Point(float((x[0] - self.a) ** 2), np.array([2.0 * (x[0] - self.a)]), np.array(c, float),
+                     np.array(jac, float).reshape(len(c), 1), "rebound", "",
+                     {"constraints": {con.label: float(x[0]) for con in self.constraints}})
+
+
+@pytest.mark.parametrize("constraints, x, t", [((), 1.0, 1.0), ((Constraint("p_peak", ">=", 1.5),), 1.5, 2.25)])
+def test_epigraph_reaches_the_known_minimax(constraints, x, t):
+    """max_i (x - a_i)^2 over a = 0, 2, 1: the minimax x = 1, t = 1; with x >= 1.5 held at every
+    sample, x = 1.5, t = 2.25 (the loop's solver, L-BFGS, on the epigraph rows)."""
+    epi = _epigraph_design_class()(PowerLawDesign(vary=("n",)))
+    problem = RobustProblem(epi, tuple(_Sample(a, constraints) for a in (0.0, 2.0, 1.0)),
+                            ({"approach_speed": 1.0},) * 3, 2, constraints)
+    assert problem.labels[-3:] == ["J@0<=t", "J@1<=t", "J@2<=t"] and len(problem.labels) == 3 * (1 + len(constraints))
+    z0 = np.array([3.0, 9.0])
+    pt = problem.evaluate(z0)
+    assert pt.f == 9.0 and pt.grad.tolist() == [0.0, 1.0] and pt.c[-3:] == pytest.approx([0.0, -8.0, -5.0])
+    state = State(z0, pt, np.zeros(pt.c.size), 10.0, grad0=1.0)
+    state, _, stop = solve(problem.evaluate, state, make_optimizer("lbfgs").init(jnp.asarray(z0)),
+                           np.array([-10.0, -np.inf]), np.array([10.0, np.inf]), problem.equality,
+                           Settings("lbfgs", None, 300, 15, ctol=1e-3))
+    assert stop.startswith("converged: KKT point")
+    assert state.x == pytest.approx([x, t], abs=5e-3)
