@@ -35,6 +35,7 @@ import dataclasses
 import itertools
 import math
 import re
+import sys
 
 import numpy as np
 
@@ -456,8 +457,9 @@ def run_robust(design, objective, scene, ranges, optimizer: str = "adam", *, con
     """Minimise the worst case of ``objective`` over ``ranges`` (a RobustRanges or its text)
     with every constraint held at every sample (module docstring); the loop's History, whose
     objective is t and whose best iterate carries "robust" (the samples, J and the constraint
-    values at each, the worst case). The SLSQP cross-check, the sensitivity map and the fine
-    re-run are not made for a robust run (the robustness check takes the last one's place)."""
+    values at each, the worst case). ``outputs.cross_check`` "slsqp" solves the same epigraph
+    problem (x, t) by SLSQP from the same start (``loop.cross_check``); the sensitivity map and
+    the fine re-run are not made for a robust run (the robustness check takes the last one's place)."""
     import time
 
     import jax.numpy as jnp
@@ -529,7 +531,7 @@ def run_robust(design, objective, scene, ranges, optimizer: str = "adam", *, con
         f"({_sample_text(problem.samples[rec['worst_sample']])}); J over the samples "
         f"{min(rec['sample_objectives']):.6g} .. {rec['worst_case_objective']:.6g}; t={rec['t']:.6g}")
     outputs = loop.Outputs(plots=plots) if outputs is None else dataclasses.replace(
-        outputs, cross_check=None, verify_cells=None, sensitivity=False)
+        outputs, verify_cells=None, sensitivity=False)
     loop._finish(history, plots, log, outputs)
     return history
 
@@ -678,12 +680,13 @@ def _spread(values, reference) -> dict:
 
 def robustness_check(design_or_history, scene=None, ranges=None, *, objective=None, constraints=None, grid=None,
                      config=None, points: int = CHECK_POINTS, seed: int = CHECK_SEED, ctol: float = 5e-3, out=None,
-                     plots: bool = True, log=None) -> dict:
+                     plots: bool = True, log=None, warn=None) -> dict:
     """The robustness check of a final design (module docstring): a History (its best design,
     scene, objective, constraints and grid), a (design, params) pair with ``scene``, or a Scene
     holding the design. ranges: a RobustRanges or its text (default +-10 % of V and eta of the
     design's scene). Returns the record; with ``out`` writes robustness.json (and robustness.png
-    with ``plots``)."""
+    with ``plots``). log: gets the summary line; warn (default log): each "warning: ..." line
+    (fragile, a constraint broken at a sample, a failed sample)."""
     import time
 
 
@@ -756,8 +759,10 @@ def robustness_check(design_or_history, scene=None, ranges=None, *, objective=No
             plot_robustness(record, out / "robustness.png")
     if log is not None:
         log(record["summary"])
+    warn = warn or log
+    if warn is not None:
         for text in record["warnings"]:
-            log(f"warning: {text}")
+            warn(f"warning: {text}")
     return record
 
 
@@ -822,8 +827,7 @@ def check_arguments(args, design=None) -> RobustRanges | None:
             raise ValueError("--robust-points: only with --robust")
         return None
     ranges = parse_ranges(args.robust, points=args.robust_points)
-    for flag, clash in (("--resume", args.resume), ("--starts", args.starts > 1), ("--pareto", args.pareto),
-                        ("--cross-check", args.cross_check)):
+    for flag, clash in (("--resume", args.resume), ("--starts", args.starts > 1), ("--pareto", args.pareto)):
         if clash:
             raise ValueError(f"--robust: not with {flag}")
     if design is not None and "approach_speed" in ranges.fields and "approach_speed" in design.names:
@@ -840,7 +844,7 @@ def after_run(history, args, log=print) -> dict | None:
     ranges = None if ranges is None else parse_ranges(ranges, "--check-ranges")
     try:
         record = robustness_check(history, ranges=ranges, out=history.out, plots=not args.no_plots, log=log,
-                                  ctol=getattr(args, "ctol", 5e-3))
+                                  warn=lambda text: print(text, file=sys.stderr), ctol=getattr(args, "ctol", 5e-3))
     except (ValueError, RuntimeError, OSError) as exc:  # the run's own outputs stand; say why the check is missing
         log(f"warning: robustness check not made: {exc}")
         return None

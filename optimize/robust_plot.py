@@ -53,7 +53,8 @@ def plot_robustness(record: dict, path) -> Path:
         values = [r[key] for r in rows if _finite(r.get(key))]
         if values and min(values) > 0 and max(values) / min(values) > 30:
             ax.set_yscale("log")
-        ax.set(xlabel=fields[0] if single else "sample", ylabel=ylabel)
+        unit = record["ranges"].get("units", {}).get(fields[0], "")
+        ax.set(xlabel=(f"{fields[0]} [{unit}]" if unit else fields[0]) if single else "sample", ylabel=ylabel)
     axes[0].legend(fontsize=7)
     ranges = ", ".join(f"{k} {v[0]:.3g}..{v[1]:.3g}" for k, v in record["ranges"]["ranges"].items())
     fig.suptitle(f"robustness check: {record['sample_count']} samples over {ranges}"

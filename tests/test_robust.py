@@ -107,10 +107,11 @@ def test_fragile_rule():
 
 
 def test_tiny_robust_design(tmp_path):
-    """Power law on 32 cells over V = 0.04..0.06 m/s (2 corners and the centre), 2 steps."""
+    """Power law on 32 cells over V = 0.04..0.06 m/s (2 corners and the centre), 2 steps; the
+    robustness check after it over --check-ranges."""
     out = tmp_path / "robust"
     code, text, err = _cli(["--robust", "V=0.04:0.06", "--grid", "32", "--steps", "2", "--inner-steps", "2",
-                            "--no-plots", "--no-robustness-check", "--out", str(out)])
+                            "--no-plots", "--check-ranges", "V=0.045:0.055", "--out", str(out)])
     assert code == 0, err
     assert "robust: worst case over 3 samples" in text
     best = json.loads((out / "best.json").read_text())
@@ -125,7 +126,10 @@ def test_tiny_robust_design(tmp_path):
     assert all(v <= best["x"][-1] + 5e-3 for v in values)
     config = json.loads((out / "config.json").read_text())
     assert config["robust"]["ranges"] == {"approach_speed": [0.04, 0.06]}
-    assert not (out / "robustness.json").exists()
+    check = json.loads((out / "robustness.json").read_text())
+    assert check["ranges"]["ranges"] == {"approach_speed": [0.045, 0.055]} and check["sample_count"] == 1 + 2 + 8
+    assert check["samples"][0]["values"] == {"approach_speed": pytest.approx(0.05)}  # the design point: the centre
+    assert "robustness check over 11 samples" in text and not (out / "robustness.png").exists()  # --no-plots
 
 
 def test_robustness_check_matches_independent_runs(tmp_path):
