@@ -16,16 +16,17 @@ import pytest
 
 import ehl_jax
 import optimize
-from optimize.cli import main
+from optimize.cli import build_parser, main
 from optimize.design import PowerLawDesign
 from optimize.lagrangian import Point, Settings, State, make_optimizer, solve
-from optimize.loop import numerics
-from optimize.problem import Constraint
+from optimize.loop import History, numerics
+from optimize.problem import Constraint, Problem
 from optimize.robust import (
     FRAGILE_RATIO,
     RobustProblem,
     _epigraph_design_class,
     _spread,
+    after_run,
     default_ranges,
     parse_ranges,
     robustness_check,
@@ -106,12 +107,13 @@ def test_fragile_rule():
     assert _spread([0.0, 1.0], None)["ratio"] == math.inf
 
 
+@pytest.mark.slow  # the gradient program's compilation: 52 s on a loaded 2-core machine (no compilation cache)
 def test_tiny_robust_design(tmp_path):
-    """Power law on 32 cells over V = 0.04..0.06 m/s (2 corners and the centre), 2 steps; the
-    robustness check after it over --check-ranges."""
+    """Power law on 32 cells over V = 0.04..0.06 m/s (2 corners and the centre), 2 steps (the
+    check after a run: test_after_run_checks_over_the_check_ranges)."""
     out = tmp_path / "robust"
     code, text, err = _cli(["--robust", "V=0.04:0.06", "--grid", "32", "--steps", "2", "--inner-steps", "2",
-                            "--no-plots", "--check-ranges", "V=0.045:0.055", "--out", str(out)])
+                            "--no-plots", "--no-robustness-check", "--out", str(out)])
     assert code == 0, err
     assert "robust: worst case over 3 samples" in text
     best = json.loads((out / "best.json").read_text())
@@ -126,10 +128,31 @@ def test_tiny_robust_design(tmp_path):
     assert all(v <= best["x"][-1] + 5e-3 for v in values)
     config = json.loads((out / "config.json").read_text())
     assert config["robust"]["ranges"] == {"approach_speed": [0.04, 0.06]}
-    check = json.loads((out / "robustness.json").read_text())
+    assert not (out / "robustness.json").exists()
+
+
+def test_after_run_checks_over_the_check_ranges(tmp_path, capsys):
+    """The CLI's hook after a run (a History of a fixed design n = 2.5): --check-ranges, the
+    summary line on stdout, robustness.json and .png in the run folder; --no-robustness-check."""
+    design = PowerLawDesign(vary=("n",), normalise=7.1e-3)
+    scene = design.scene(np.array([2.5]), optimize.default_scene(n=2.5))
+    grid, config = numerics(32)
+    problem = Problem(design, optimize.bubble(), scene, (Constraint("p_peak", "<=", 1e3),), None, grid, config)
+    best = {"params": design.floats(np.array([2.5]), scene), "x": [2.5]}
+    history = History([best], "max_iterations", best, 0.0, tmp_path, problem)
+    args = build_parser().parse_args(["--check-ranges", "V=0.045:0.055", "--out", str(tmp_path)])
+    record = after_run(history, args)
+    captured = capsys.readouterr()
+    check = json.loads((tmp_path / "robustness.json").read_text())
+    assert (tmp_path / "robustness.png").exists() and check["fragile"] == record["fragile"]
     assert check["ranges"]["ranges"] == {"approach_speed": [0.045, 0.055]} and check["sample_count"] == 1 + 2 + 8
-    assert check["samples"][0]["values"] == {"approach_speed": pytest.approx(0.05)}  # the design point: the centre
-    assert "robustness check over 11 samples" in text and not (out / "robustness.png").exists()  # --no-plots
+    assert check["samples"][0]["values"] == {"approach_speed": pytest.approx(0.05)}  # the design point
+    assert "robustness check over 11 samples" in captured.out
+    # a 1 kPa cap is broken at every sample: one warning line on stderr naming it
+    assert check["constraints_broken"][0]["samples"] == list(range(11))
+    assert "warning: constraint p_peak<=1000 broken at 11 of 11" in captured.err
+    args = build_parser().parse_args(["--no-robustness-check", "--out", str(tmp_path)])
+    assert after_run(history, args) is None
 
 
 def test_robustness_check_matches_independent_runs(tmp_path):
