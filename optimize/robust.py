@@ -495,6 +495,9 @@ def run_robust(design, objective, scene, ranges, optimizer: str = "adam", *, con
     log(f"robust: worst case over {count} samples of {ranges.describe()} ({2 ** ranges.dimension} corners, the "
         f"centre{f', {points} Sobol points' if points else ''}); epigraph variable t, "
         f"{len(problem.labels)} constraint rows")
+    if optimizer == "adam":
+        log("robust: note: Adam's constant step settles slowly on the epigraph rows; take --optimizer lbfgs, and "
+            "--cross-check slsqp for a certificate with few design variables (docs/design.md, robust design)")
     settings = Settings(optimizer, learning_rate, steps, inner_steps, gtol, ctol, ftol, max_retries=max_retries)
     t0 = time.perf_counter()
     inner = [p.evaluate(x0) for p in problem.problems]
