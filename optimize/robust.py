@@ -44,7 +44,6 @@ __all__ = [
     "CHECK_SEED",
     "FIELD_ALIASES",
     "FRAGILE_RATIO",
-    "EpigraphDesign",
     "RobustProblem",
     "RobustRanges",
     "default_ranges",
@@ -248,11 +247,19 @@ def _sample_text(values: dict) -> str:
 
 
 # --- the epigraph problem ---------------------------------------------------------------------
+_CLASSES: dict = {}
+
+
+def __getattr__(name):
+    if name == "EpigraphDesign":
+        return _epigraph_design_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def _epigraph_design_class():
-    """EpigraphDesign, defined on first use (design.py imports JAX)."""
-    global EpigraphDesign
-    if isinstance(EpigraphDesign, type):
-        return EpigraphDesign
+    """EpigraphDesign, defined on first use (design.py imports JAX; the CLI's parser does not)."""
+    if "epigraph" in _CLASSES:
+        return _CLASSES["epigraph"]
     import jax.numpy as jnp
 
     from .design import AbstractDesign
@@ -299,11 +306,8 @@ def _epigraph_design_class():
             return {"family": "robust_epigraph", "inner": self.inner.to_dict()}
 
     _EpigraphDesign.__name__ = _EpigraphDesign.__qualname__ = "EpigraphDesign"
-    EpigraphDesign = _EpigraphDesign
-    return EpigraphDesign
-
-
-EpigraphDesign = None  # the class, built by _epigraph_design_class
+    _CLASSES["epigraph"] = _EpigraphDesign
+    return _EpigraphDesign
 
 
 @dataclasses.dataclass(frozen=True)
