@@ -64,6 +64,23 @@ class _Parser(argparse.ArgumentParser):
         return super()._get_values(action, arg_strings)
 
 
+def _add_robust_arguments(group) -> None:
+    """The flags of robust design and of the robustness check (an argparse group)."""
+    group.add_argument("--robust", default=None, metavar="RANGES",
+                       help="robust design: minimise the worst case over FIELD=LOW:HIGH ranges, comma-separated, of "
+                            "scene fields (V, eta, m, e-star, E, rho, nu, or the Scene names approach_speed, "
+                            "viscosity, ...), the constraints held at every sample (the box's corners and centre); "
+                            "e.g. V=0.08:0.12,eta=0.8e-3:1.2e-3")
+    group.add_argument("--robust-points", type=int, default=0, metavar="K",
+                       help="--robust: K scrambled-Sobol samples besides the corners and the centre (default 0)")
+    group.add_argument("--check-ranges", default=None, metavar="RANGES",
+                       help="ranges of the robustness check after the run (default: the --robust ranges, else +-10 "
+                            "%% of V and eta)")
+    group.add_argument("--no-robustness-check", action="store_true",
+                       help="skip the robustness check (robustness.json, robustness.png): the final design at the "
+                            "corners and 8 Sobol points of the ranges, fragile when the objective moves > 3x")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ehl-optimize", description="Gradient-based search for contact-maximising tip shapes (ehl_jax).")
     p.add_argument("--config", metavar="FILE", help="JSON or TOML file with the same fields as the flags")
@@ -154,9 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
                            "p_peak:50e3,75e3,100e3), pareto.json and pareto.png under --out")
     post.add_argument("--workers", type=int, default=None, metavar="K",
                       help="run the starts or levels on a local Dask cluster of K workers (default: serially here)")
-    from .robust import add_arguments
 
-    add_arguments(p.add_argument_group("robust design and the robustness check"))
+    _add_robust_arguments(p.add_argument_group("robust design and the robustness check"))
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"run folder (default {DEFAULT_OUT})")
     p.add_argument("--resume", action="store_true", help="continue the run in --out for --steps more iterations")
     p.add_argument("--no-cache", action="store_true",

@@ -803,23 +803,6 @@ def warning_lines(record: dict) -> list[str]:
 
 
 # --- the CLI's hooks --------------------------------------------------------------------------
-def add_arguments(group) -> None:
-    """The flags of robust design and of the robustness check (an argparse group)."""
-    group.add_argument("--robust", default=None, metavar="RANGES",
-                       help="robust design: minimise the worst case over FIELD=LOW:HIGH ranges, comma-separated, of "
-                            "scene fields (V, eta, m, e-star, E, rho, nu, or the Scene names approach_speed, "
-                            "viscosity, ...), the constraints held at every sample (the box's corners and centre); "
-                            "e.g. V=0.08:0.12,eta=0.8e-3:1.2e-3")
-    group.add_argument("--robust-points", type=int, default=0, metavar="K",
-                       help="--robust: K scrambled-Sobol samples besides the corners and the centre (default 0)")
-    group.add_argument("--check-ranges", default=None, metavar="RANGES",
-                       help="ranges of the robustness check after the run (default: the --robust ranges, else +-10 "
-                            "%% of V and eta)")
-    group.add_argument("--no-robustness-check", action="store_true",
-                       help="skip the robustness check (robustness.json, robustness.png): the final design at the "
-                            "corners and 8 Sobol points of the ranges, fragile when the objective moves > 3x")
-
-
 def check_arguments(args, design=None) -> RobustRanges | None:
     """The flags' values before any compute: the --robust ranges (None without), ValueErrors.
     A robust run makes no sensitivity map and no fine re-run (``run_robust``): their flags are
