@@ -13,9 +13,15 @@ Flags on the command line override the config file.
 
 Exit codes: 0 the run finished (converged or out of iterations), 1 it stopped because every
 trial step failed, a constraint cannot be met (infeasible, found after compute: the message
-names the constraint and the best value reached) or the objective is flat where the run stopped
-(degenerate: no certificate), 2 bad input or a run folder that cannot be written (``error: <message>`` on
-stderr, one line; every input is checked before any compute).
+names the constraint and the best value reached), the objective is flat where the run stopped
+(degenerate: no certificate) or it grew without bound (diverged), 2 bad input, an objective that
+says nothing at the start design (the contact area ~0 far from contact, no bubble: the message
+names the numbers and the remedy, before any iteration) or a run folder that cannot be written
+(``error: <message>`` on stderr, one line; every input is checked before any compute).
+
+The design grid: --grid N cells, else ehl_jax.auto_resolution at the start's St for --accuracy
+(default 0.02). Every record (history.json, best.json, pareto.json) has the smooth objective
+("objective_smooth") beside the exact observables in SI ("exact"; optimize/exact.py).
 """
 
 from __future__ import annotations
@@ -44,6 +50,7 @@ OPTIMIZER_NAMES = ("adam", "lbfgs")
 DEFAULTS = dict(radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscosity=1.81e-5, approach_speed=0.05)
 
 DEFAULT_OUT = "runs/optimize"
+DEFAULT_ACCURACY = 0.02  # optimize.loop.DEFAULT_ACCURACY
 FAMILIES = ("power-law", "two-power")
 HOLDS = ("point", "footprint", "volume")  # optimize.problem.HOLDS
 CROSS_CHECKS = ("slsqp",)  # optimize.crosscheck.CROSS_CHECKS
@@ -122,7 +129,12 @@ def build_parser() -> argparse.ArgumentParser:
     loop.add_argument("--ctol", type=float, default=5e-3, help="relative violation and complementarity tolerance (default 5e-3)")
     loop.add_argument("--inner-steps", type=int, default=15, help="iterations per multiplier update (default 15)")
     loop.add_argument("--max-retries", type=int, default=4, help="step halvings after a failed run (default 4)")
-    loop.add_argument("--grid", type=int, default=100, metavar="N", help="cells (default 100)")
+    loop.add_argument("--grid", type=int, default=None, metavar="N",
+                      help="cells of the design grid (default: ehl_jax.auto_resolution at the start's St for "
+                           "--accuracy)")
+    loop.add_argument("--accuracy", type=float, default=DEFAULT_ACCURACY, metavar="A",
+                      help=f"relative accuracy of the bubble volume the design grid is chosen for "
+                           f"(default {DEFAULT_ACCURACY:g}; --grid overrides)")
     loop.add_argument("--uniform", action="store_true", help="uniform grid (default clustered)")
     loop.add_argument("--rtol", type=float, default=None, help="solver rtol (default 1e-6)")
     loop.add_argument("--ad-mode", choices=AD_MODES, default="auto",
@@ -351,7 +363,11 @@ def _check_loop(args) -> None:
         check_positive("--lr", args.lr)
     check_count("--steps", args.steps, minimum=0)
     check_count("--max-retries", args.max_retries, minimum=0)
-    check_count("--grid", args.grid, minimum=16)
+    if args.grid is not None:
+        check_count("--grid", args.grid, minimum=16)
+    check_positive("--accuracy", args.accuracy)
+    if not float(args.accuracy) < 1.0:
+        raise ValueError(f"--accuracy={args.accuracy!r}: a relative accuracy must be < 1 (0.02 is 2 %)")
     check_count("--verify-cells", args.verify_cells, minimum=16)
     check_count("--starts", args.starts, minimum=1)
     if args.cross_check not in (None, *CROSS_CHECKS):
@@ -395,11 +411,24 @@ def _setup(args):
     scene = _scene(args, radius)
     threshold = args.roughness if args.roughness is not None else args.contact_threshold
     objective = from_name(args.objective, args.w_bubble, args.w_area, contact_threshold=threshold)
-    grid, config = numerics(args.grid, not args.uniform, args.rtol, args.atol, args.ad_mode, len(design.names))
+    choice = _grid_choice(args, design, scene)
+    grid, config = numerics(choice["cells"], not args.uniform, args.rtol, args.atol, args.ad_mode,
+                            len(design.names))
     forward = isinstance(config.adjoint, diffrax.ForwardMode)
-    check_memory(args.grid, parameters=len(design.names) if forward else 0, name="--grid")
+    check_memory(grid.n_cells, parameters=len(design.names) if forward else 0, name="--grid")
     check_config(config)
+    args.grid_choice = choice
     return design, objective, scene, grid, config, constraints
+
+
+def _grid_choice(args, design, scene) -> dict:
+    """The design grid: --grid where given, else ehl_jax.auto_resolution at the start's St for
+    --accuracy (optimize.loop.design_grid)."""
+    from .loop import design_grid
+
+    if args.grid is not None:
+        return {"cells": int(args.grid), "rule": "given"}
+    return design_grid(design.scene(design.initial(scene), scene), float(args.accuracy))
 
 
 def _viscosity(args) -> float:
@@ -504,7 +533,7 @@ def main(argv=None) -> int:
 
         from .loop import resume, run
 
-        from .loop import Outputs
+        from .loop import Outputs, exact_line, grid_line
 
         outputs = Outputs(cross_check=args.cross_check, verify_cells=None if args.no_verify else args.verify_cells,
                           sensitivity=not args.no_sensitivity, plots=not args.no_plots)
@@ -529,13 +558,14 @@ def main(argv=None) -> int:
                 names = design.names if len(design.names) <= 4 else (f"{design.names[0]}..{design.names[-1]}",)
                 print(f"objective: {objective.name} (minimised); vary {', '.join(names)}; hold {args.hold}; "
                       f"constraints: {', '.join(c.label for c in constraints) or 'none'}; "
-                      f"{args.optimizer}, {args.steps} steps; grid {grid.n_cells} cells; out {args.out}")
+                      f"{args.optimizer}, {args.steps} steps; {grid_line(args.grid_choice)}; out {args.out}")
                 if args.pareto is not None or args.starts > 1:
                     return _many(args, design, objective, scene, grid, config, constraints, outputs, started)
                 history = run(design, objective, scene, args.optimizer, constraints=constraints, hold=args.hold,
                               learning_rate=args.lr, steps=args.steps, inner_steps=args.inner_steps, ftol=args.ftol,
                               gtol=args.gtol, ctol=args.ctol, max_retries=args.max_retries, grid=grid, config=config,
-                              out=args.out, plots=not args.no_plots, outputs=outputs)
+                              out=args.out, plots=not args.no_plots, outputs=outputs,
+                              accuracy=_accuracy(args))
     except (ValueError, OSError) as exc:  # OSError: the run folder could not be written
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -544,24 +574,33 @@ def main(argv=None) -> int:
     print(f"initial: J={first['objective']:.6g} {describe(first['params'])}; best: J={best['objective']:.6g} "
           f"{describe(best['params'])} (iteration {best['iteration']}); {len(history.iterates) - 1} iterations; "
           f"wall {time.perf_counter() - started:.1f} s")
+    print(f"best, smooth objective J={best['objective']:.6g}; {exact_line(best)}")
     print(f"stop: {history.stop_reason}")
     print(f"wrote {history.out}/config.json, history.json, best.json, summary.json, profile.csv"
           + ("" if args.no_sensitivity else ", sensitivity.csv")
           + ("" if args.no_plots else ", convergence.png, profiles.png")
           + ("" if args.no_plots or args.no_sensitivity else ", sensitivity.png"))
-    if history.stop_reason.startswith(("infeasible", "degenerate")):
+    for text in best.get("warnings", []):
+        print(f"warning: {text}", file=sys.stderr)
+    if history.stop_reason.startswith(("infeasible", "degenerate", "diverged")):
         print(f"error: {history.stop_reason}", file=sys.stderr)
-    return 1 if history.stop_reason.startswith(("step_failed", "infeasible", "degenerate")) else 0
+    return 1 if history.stop_reason.startswith(("step_failed", "infeasible", "degenerate", "diverged")) else 0
+
+
+def _accuracy(args) -> float | None:
+    """The accuracy the design grid was chosen for (None: --grid given)."""
+    return None if args.grid is not None else float(args.accuracy)
 
 
 def _many(args, design, objective, scene, grid, config, constraints, outputs, started) -> int:
     """--starts K or --pareto: the runs through the executor (optimize.multistart); 0 when every
     run finished with a feasible optimum, 1 otherwise."""
+    from .loop import exact_line
     from .multistart import parse_pareto, run_pareto, run_starts
 
     options = dict(optimizer=args.optimizer, learning_rate=args.lr, steps=args.steps, inner_steps=args.inner_steps,
                    ftol=args.ftol, gtol=args.gtol, ctol=args.ctol, max_retries=args.max_retries, grid=grid,
-                   config=config, plots=not args.no_plots)
+                   config=config, plots=not args.no_plots, accuracy=_accuracy(args))
     executor = None
     if args.workers is not None:
         from ehl_jax.distributed import DaskExecutor
@@ -577,6 +616,8 @@ def _many(args, design, objective, scene, grid, config, constraints, outputs, st
             print(f"pareto: {len(records)} levels of {name}; "
                   + "; ".join(f"{p['label']}: J={_num(p['objective'])} ({p['status']}"
                               + ("" if p["feasible"] else ", infeasible") + ")" for p in records))
+            for p in records:
+                print(f"  {p['label']}: smooth J={_num(p['objective'])}; {exact_line(p)}")
             print(f"wrote {args.out}/pareto.json" + ("" if args.no_plots else ", pareto.png")
                   + " and one run folder per level")
         else:

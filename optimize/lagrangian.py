@@ -52,6 +52,11 @@ that resists a hundredfold penalty and the multiplier growth with it sits at a l
 the violation; (c) mu reached mu_max. The loop adds the lowest value found of each violated
 constraint to the message.
 
+Diverged, after any accepted step (``diverged``): |J| above ``diverge`` (1e6) times
+max(|J(x0)|, f_scale), or |grad J| above that many times max(|grad J(x0)|, f_scale). J is scaled
+to order 1 at the start, so such growth is an objective without bound along the search (a
+contact area far below its threshold at the start grows like exp(gap / width)), not a descent.
+
 This module knows nothing of the simulator: ``evaluate(x) -> Point``.
 """
 
@@ -104,7 +109,9 @@ class Settings:
     mu0: the initial penalty; max_retries: step halvings after a failed trial run;
     max_backtracks: L-BFGS step reductions after a failed Armijo test (quadratic interpolation,
     each by a factor in [0.1, 0.5]); flat_tol, f_scale: the degeneracy test (``flatness``; J is
-    scaled by a reference value, so a meaningful change of J is of order f_scale = 1)."""
+    scaled by a reference value, so a meaningful change of J is of order f_scale = 1); diverge:
+    the growth of |J| or |grad J| over its start (at least f_scale) that stops the run "diverged"
+    (``diverged``)."""
 
     optimizer: str = "adam"
     learning_rate: float | None = None
@@ -119,6 +126,7 @@ class Settings:
     max_backtracks: int = 20
     flat_tol: float = 1e-6
     f_scale: float = 1.0
+    diverge: float = 1e6
 
     @property
     def lr(self) -> float:
@@ -141,6 +149,7 @@ class State:
     grad0: float = 0.0
     resets: int = 0  # L-BFGS memory resets (non-descent direction, failed line search)
     stalls: int = 0  # consecutive iterations whose line search stalled (``solve``)
+    f0: float = math.nan  # J at the start (the divergence test; NaN: unknown, taken as 0)
 
 
 def make_optimizer(name: str, learning_rate: float | None = None) -> optax.GradientTransformation:
@@ -371,6 +380,13 @@ def solve(evaluate: Callable[[np.ndarray], Point], state: State, opt_state, lo, 
         record.update(memory_resets=resets, memory_resets_total=state.resets)
         if stalled:
             record["line_search"] = "stalled"
+        blown = None if stalled else diverged(state, settings)
+        if blown is not None:
+            record["diverged"] = True
+            on_iterate(record, opt_state, state)
+            stop = blown
+            log(f"iter {state.iteration:3d}  stopping: {stop}")
+            break
         done = False
         if inner_done:
             done, stop_now, fresh = _outer_update(state, record, lo, hi, eq, settings, optimizer, names)
@@ -415,6 +431,26 @@ def _outer_update(state: State, record: dict, lo, hi, eq, settings: Settings, op
         opt_state = optimizer.init(jnp.asarray(state.x))
     record["lagrange"] = {"multipliers": [float(v) for v in state.lam], "penalty": state.mu}
     return stop is not None, stop, opt_state
+
+
+def diverged(state: State, settings: Settings) -> str | None:
+    """The divergence stop, or None: the accepted point's |J| above ``settings.diverge`` times
+    max(|J(x0)|, f_scale), or its |grad J| above that many times max(|grad J(x0)|, f_scale), or
+    either not finite. J is scaled to order 1 at the start, so such growth is not a descent
+    towards an optimum but an objective without bound along the search (a contact area far
+    below its threshold at the start, whose scaled value grows like exp(gap / width))."""
+    pt = state.point
+    f0 = state.f0 if math.isfinite(state.f0) else 0.0
+    g = float(np.linalg.norm(pt.grad))
+    f_ref, g_ref = max(abs(f0), settings.f_scale), max(state.grad0, settings.f_scale)
+    if math.isfinite(pt.f) and math.isfinite(g) and abs(pt.f) <= settings.diverge * f_ref \
+            and g <= settings.diverge * g_ref:
+        return None
+    return (f"diverged: J = {pt.f:.3g} and |grad J| = {g:.3g} at iteration {state.iteration} against "
+            f"{f0:.3g} and {state.grad0:.3g} at the start (more than {settings.diverge:g} times: the "
+            "objective grows without bound along the search); check that the objective is informative at "
+            "the start (a contact area needs a threshold near the end gap: --roughness, or --objective "
+            "log-contact)")
 
 
 def _degenerate_text(pt: Point, grad0: float, flat: float) -> str:

@@ -15,7 +15,8 @@ Stopping (lagrangian.py): the KKT test at an outer update (relative projected gr
 Lagrangian below ``gtol``, violation and complementarity below ``ctol``); a KKT point at a bound
 says which bound is active and its multiplier; without constraints also |Delta J| < ``ftol``
 twice; "degenerate" instead where the objective is flat (no certificate); "infeasible" when no
-admissible move lowers the violation or it resists a hundredfold penalty; or ``steps`` iterations. J is
+admissible move lowers the violation or it resists a hundredfold penalty; "diverged" when |J| or
+|grad J| grows more than 1e6 times over its start; or ``steps`` iterations. J is
 scaled by its initial value (objectives.py), so the tolerances and Adam's step size mean the
 same for every scene.
 
@@ -26,7 +27,8 @@ config.json (design, objective with its references, constraints, scene, optimise
 history.json (the initial point and one entry per iteration: objective, constraint values,
 residuals, multipliers, penalty, params, status, gradient, rejected trials, wall time, and at
 every outer update its "kkt" record), best.json, optimizer_state.npz, summary.json, and at the
-end convergence.png and profiles.png. ``resume(out, steps)`` continues a folder.
+end convergence.png and profiles.png. Every record has the smooth objective ("objective_smooth")
+beside the exact observables of the same design in SI ("exact", "smooth": exact.py). ``resume(out, steps)`` continues a folder.
 """
 
 from __future__ import annotations
@@ -118,6 +120,29 @@ def numerics(n_cells: int = 100, clustered: bool = True, rtol: float | None = No
     return ehl_jax.GridConfig(n_cells=n_cells, clustered=clustered), config
 
 
+DEFAULT_ACCURACY = 0.02  # the relative accuracy of the bubble volume the default design grid is chosen for
+
+
+def design_grid(scene, accuracy: float = DEFAULT_ACCURACY) -> dict:
+    """The design grid's cells from ``ehl_jax.auto_resolution`` at the start ``scene``'s (n, St)
+    and ``accuracy`` (relative, of the bubble volume): {"cells", "rule", "accuracy", "stokes",
+    "rtol"} (rtol: the tolerance the rule pairs with it)."""
+    sc = ehl_jax.scales(scene)
+    stokes = float(sc.stokes)
+    n = float(getattr(scene, "n", 2.0))
+    grid, config = ehl_jax.auto_resolution(min(max(n, 1.0), 16.0), stokes, accuracy)
+    return {"cells": int(grid.n_cells), "rule": "auto_resolution", "accuracy": float(accuracy),
+            "stokes": stokes, "rtol": float(config.rtol)}
+
+
+def grid_line(choice: dict) -> str:
+    """How the design grid was chosen, for the run's log."""
+    if choice.get("rule") != "auto_resolution":
+        return f"grid {choice['cells']} cells (given)"
+    return (f"grid {choice['cells']} cells (ehl_jax.auto_resolution at accuracy {choice['accuracy']:g}, "
+            f"St={choice['stokes']:.4g}; --grid overrides)")
+
+
 # --- helpers ---------------------------------------------------------------------------------
 def _norm(v) -> float:
     return float(np.linalg.norm(np.asarray(v, dtype=float)))
@@ -178,15 +203,27 @@ def _enrich(record: dict, problem: Problem, state: State, unit) -> dict:
     record["theta"] = record["x"]  # the design vector (the name older run folders use)
     record["objective_physical"] = record["objective"] * unit if unit else None
     record["constraints"] = dict(state.point.extra.get("constraints", {})) if record["status"] != "step_failed" else {}
+    _label_exact(record, state.point)
     pt = state.point
     record["point"] = {"f": pt.f, "grad": pt.grad.tolist(), "c": pt.c.tolist(), "jac": pt.jac.tolist(),
                        "status": pt.status, "constraints": record["constraints"]}
     record["state"] = {"lam": state.lam.tolist(), "mu": state.mu, "outer": state.outer, "inner": state.inner,
                        "small_changes": state.small_changes, "last_violation": state.last_violation,
-                       "grad0": state.grad0, "resets": state.resets, "stalls": state.stalls}
+                       "grad0": state.grad0, "resets": state.resets, "stalls": state.stalls, "f0": state.f0}
     for r in record["rejected"]:
         r["params"] = design.floats(np.asarray(r["x"]), scene)
     return record
+
+
+def _label_exact(record: dict, point) -> None:
+    """The record's objective labelled as the smooth one, with the exact observables of the same
+    design beside it (optimize.exact; null for a failed step)."""
+    from .exact import EXACT_FIELDS, SMOOTH_FIELDS
+
+    failed = record["status"] == "step_failed"
+    record["objective_smooth"] = record["objective"]
+    record["exact"] = {k: math.nan for k in EXACT_FIELDS} if failed else dict(point.extra.get("exact", {}))
+    record["smooth"] = {k: math.nan for k in SMOOTH_FIELDS} if failed else dict(point.extra.get("smooth", {}))
 
 
 def _state_of(record: dict) -> State:
@@ -198,14 +235,16 @@ def _state_of(record: dict) -> State:
     st = record["state"]
     return State(np.asarray(record["x"], float), point, np.asarray(st["lam"], float), float(st["mu"]),
                  record["iteration"], st["outer"], st["inner"], st["small_changes"], math.inf if st["last_violation"] is None else float(st["last_violation"]),
-                 float(st["grad0"]), int(st.get("resets", 0)), int(st.get("stalls", 0)))
+                 float(st["grad0"]), int(st.get("resets", 0)), int(st.get("stalls", 0)),
+                 math.nan if st.get("f0") is None else float(st["f0"]))
 
 
 def _best(iterates: list, eq=None, ctol: float = 5e-3) -> dict:
     """The lowest objective among the feasible successful iterates (violation <= ctol); the
     least violating one if none is feasible."""
     eq = np.zeros(0, bool) if eq is None else np.asarray(eq, bool)
-    ok = [it for it in iterates if it["status"] in ("rebound", "contact") and math.isfinite(it["objective"])]
+    ok = [it for it in iterates if it["status"] in ("rebound", "contact") and math.isfinite(it["objective"])
+          and not it.get("diverged")]
     if not ok:
         return iterates[0]
 
@@ -307,7 +346,8 @@ def _persist(out, iterates, opt_state, eq=None, ctol=5e-3, best=None):
     _write_json(out / "history.json", iterates)
 
 
-def _config_dict(problem: Problem, opt_name, lr, settings: Settings, extra_settings: dict) -> dict:
+def _config_dict(problem: Problem, opt_name, lr, settings: Settings, extra_settings: dict,
+                 grid_choice=None) -> dict:
     return {
         "design": problem.design.to_dict(),
         "objective": problem.objective.to_dict(),
@@ -315,7 +355,8 @@ def _config_dict(problem: Problem, opt_name, lr, settings: Settings, extra_setti
         "point_hold": None if problem.point_hold is None else list(problem.point_hold),
         "scene": scene_to_settings(problem.scene),
         "optimizer": {"name": opt_name, "learning_rate": lr},
-        "numerics": {"grid": grid_to_dict(problem.grid), "solver": config_to_settings(problem.config)},
+        "numerics": {"grid": grid_to_dict(problem.grid), "solver": config_to_settings(problem.config),
+                     "design_grid": grid_choice},
         "settings": {"ftol": settings.ftol, "gtol": settings.gtol, "ctol": settings.ctol, "max_retries": settings.max_retries,
                      "inner_steps": settings.inner_steps, "mu0": settings.mu0, **extra_settings},
         "versions": versions(),
@@ -344,6 +385,7 @@ def run(
     plots: bool = True,
     log: Callable[[str], None] | None = print,
     outputs: "Outputs | None" = None,
+    accuracy: float | None = None,
 ) -> History:
     """Minimise ``objective`` over ``design`` from the design of ``scene``, under ``constraints``
     (``problem.Constraint``s) and the held quantity ``hold`` (see ``problem_of``).
@@ -351,11 +393,16 @@ def run(
     optimizer: "adam" (default, learning rate 0.1 in the design variables) or "lbfgs" (optax.lbfgs
     direction, backtracking by halving). gtol: the relative KKT stationarity; ctol: the relative
     violation and complementarity; inner_steps: iterations per outer (multiplier) update. grid,
-    config: ehl_jax GridConfig and SolverConfig (default: 100 clustered cells, default
-    tolerances). out: a run folder (written as the run goes; must not hold a previous run: use
-    ``resume``). outputs: what the finished run adds (``Outputs``: the SLSQP cross-check, the
-    fine re-run, the sensitivity map; default: none of them, profile.csv and ``plots``). Returns
-    the History.
+    config: ehl_jax GridConfig and SolverConfig (default grid: ``design_grid``, the cells
+    ``ehl_jax.auto_resolution`` gives at the start's (n, St) for ``accuracy``, default
+    ``DEFAULT_ACCURACY`` = 0.02; default tolerances). accuracy with a given grid: recorded as the
+    accuracy that grid was chosen for (config.json "numerics" "design_grid"). out: a run folder
+    (written as the run goes; must not hold a previous run: use ``resume``). outputs: what the
+    finished run adds (``Outputs``: the SLSQP cross-check, the fine re-run, the sensitivity map;
+    default: none of them, profile.csv and ``plots``). Returns the History. Before iterating,
+    an objective that says nothing at the start (``exact.check_informative``: a contact area of
+    ~0 far from contact, no bubble) is refused (ValueError with the numbers and the remedy); a
+    run whose |J| or |grad J| grows without bound stops "diverged".
     """
     from ehl_jax._checks import check_count, check_positive
 
@@ -366,8 +413,8 @@ def run(
         check_positive(name, value)
     log = log or (lambda s: None)
     started = time.perf_counter()
-    default_grid, default_config = numerics()
-    grid, config = grid or default_grid, config or default_config
+    _, default_config = numerics()
+    config = config or default_config
     make_optimizer(optimizer, learning_rate)
     lr = DEFAULT_LEARNING_RATE[optimizer] if learning_rate is None else learning_rate
     if out is not None:
@@ -377,6 +424,7 @@ def run(
     x0 = design.initial(scene)
     _check_start(design, x0, scene)
     scene = design.scene(x0, scene)  # k follows n under the normalisation
+    grid, grid_choice = _design_grid(scene, grid, accuracy)
     constraints = tuple(constraints)
     extra = tuple(dict.fromkeys(c.observable for c in constraints))
     if hold in ("footprint", "volume"):
@@ -391,7 +439,8 @@ def run(
     pt = problem.evaluate(x0)
     if not pt.ok:
         raise ValueError(f"initial design: the simulation ended in {pt.status!r} ({pt.message})")
-    state = State(x0, pt, np.zeros(pt.c.size), settings.mu0, grad0=_norm(pt.grad))
+    check_objective_start(objective, pt, scene)
+    state = State(x0, pt, np.zeros(pt.c.size), settings.mu0, grad0=_norm(pt.grad), f0=pt.f)
     unit = objective.bubble_ref if objective.w_area == 0 else None
     lo, hi = design.bounds()
     first = {"iteration": 0, "outer": 0, "inner": 0, "objective": pt.f, "lagrangian": pt.f, "x": x0.tolist(),
@@ -404,11 +453,34 @@ def run(
     opt_state = make_optimizer(optimizer, learning_rate).init(jnp.asarray(x0))
     if out is not None:  # the folder appears whole, with the initial point: resumable from here on
         with atomic_dir(out, "out") as tmp:
-            _write_json(tmp / "config.json", _config_dict(problem, optimizer, lr, settings, {"hold": hold}))
+            config_data = _config_dict(problem, optimizer, lr, settings, {"hold": hold}, grid_choice)
+            _write_json(tmp / "config.json", config_data)
             _persist(tmp, iterates, opt_state, problem.equality, ctol)
     history = _loop(problem, settings, state, opt_state, out=out, log=log, iterates=iterates, started=started, ctol=ctol)
     _finish(history, plots, log, outputs)
     return history
+
+
+def _design_grid(scene, grid, accuracy):
+    """(GridConfig, how it was chosen): the given grid, else ``design_grid`` at ``accuracy``."""
+    if grid is not None:
+        choice = {"cells": int(grid.n_cells), "rule": "given"}
+        if accuracy is not None:  # chosen by the caller from the rule (the command line)
+            choice = design_grid(scene, accuracy)
+            choice["cells"] = int(grid.n_cells)
+        return grid, choice
+    choice = design_grid(scene, DEFAULT_ACCURACY if accuracy is None else accuracy)
+    return numerics(choice["cells"])[0], choice
+
+
+def check_objective_start(objective, point, scene) -> None:
+    """The objective must say something at the start (optimize.exact.check_informative:
+    ValueError with the numbers and the remedy otherwise)."""
+    from .exact import check_informative
+
+    raw = point.extra.get("raw")
+    if raw:
+        check_informative(objective, raw, scene)
 
 
 def _check_start(design, x0, scene) -> None:
@@ -459,6 +531,8 @@ def resume(out, steps: int = 10, *, plots: bool = True, log: Callable[[str], Non
     settings = Settings(opt_name, lr, steps, s["inner_steps"], s["gtol"], s["ctol"], s["ftol"], s["mu0"],
                         max_retries=s["max_retries"])
     state = _state_of(iterates[-1])
+    if not math.isfinite(state.f0):
+        state.f0 = float(iterates[0]["objective"])
     template = make_optimizer(opt_name, lr).init(jnp.asarray(state.x))
     opt_state = _load_state(out / "optimizer_state.npz", template, iterates[-1]["iteration"])
     if opt_state is None:
@@ -515,6 +589,7 @@ def _finish(history: History, plots, log, outputs: Outputs | None = None) -> Non
     grid, config = history.problem.grid, history.problem.config
     log(f"stopped: {history.stop_reason}; best J={history.best['objective']:.6g} at iteration "
         f"{history.best['iteration']} ({design.describe(history.best['params'])}); {history.wall_s:.1f} s")
+    history.best["stop_reason"] = history.stop_reason
     _post(history, outputs, log)
     if history.out is None:
         return
@@ -556,8 +631,32 @@ def _post(history: History, outputs: Outputs, log) -> None:
     if outputs.verify_cells is not None:
         run_values = {"objective": best["objective"], **{c.label: best["constraints"].get(c.label)
                                                         for c in problem.constraints}}
-        best["verification"] = out_mod.verify(problem, best["x"], run_values, outputs.verify_cells)
+        best["verification"] = out_mod.verify(problem, best["x"], run_values, outputs.verify_cells,
+                                              run_exact=best.get("exact"))
         log(verify_line(best["verification"]))
+        _verification_warnings(best, log)
+
+
+def _verification_warnings(best: dict, log) -> None:
+    """A ``warning:`` line for every exact observable whose design-grid value differs from the
+    fine re-run's by more than ``exact.VERIFY_WARN``; recorded in best.json "warnings"."""
+    lines = best["verification"].get("warnings", [])
+    best["warnings"] = list(best.get("warnings", [])) + lines
+    for text in lines:
+        log(f"warning: {text}")
+
+
+def exact_line(record: dict) -> str:
+    """The exact observables of a record (optimize.exact), for the end of a run."""
+    names = (("bubble_volume_m3", "bubble volume", "m^3"), ("contact_area_m2", "contact area", "m^2"),
+             ("p_peak_pa", "p_peak", "Pa"), ("r_seal_m", "r_seal", "m"), ("r_rim_m", "r_rim", "m"),
+             ("h_min_m", "h_min", "m"))
+    exact = record.get("exact") or {}
+
+    def num(value):
+        return "n/a" if value is None or not math.isfinite(value) else f"{value:.4g}"
+
+    return "exact: " + ", ".join(f"{label} {num(exact.get(key))} {unit}" for key, label, unit in names)
 
 
 def cross_check(history: History, method: str = "slsqp") -> dict:
@@ -593,4 +692,7 @@ def verify_line(v: dict) -> str:
 
     parts = [f"{k} {num(v['run_values'].get(k))} -> {num(val)} (rel. difference {num(v['relative_difference'].get(k))})"
              for k, val in v["values"].items()]
-    return f"verification at {v['cells']} cells, rtol {v['rtol']:g}: {v['status']}; " + "; ".join(parts)
+    exact = [f"{k} {num(v['run_exact'].get(k))} -> {num(val)}" for k, val in v.get("exact", {}).items()
+             if val is not None and math.isfinite(val)]
+    return (f"verification at {v['cells']} cells, rtol {v['rtol']:g}: {v['status']}; " + "; ".join(parts)
+            + ("; exact " + ", ".join(exact) if exact else ""))

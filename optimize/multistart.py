@@ -92,7 +92,9 @@ def run_task(task: Task) -> dict:
     kkt = best.get("best_kkt") or best_kkt(history)
     ctol = task.options.get("ctol", 5e-3)
     return {"label": task.label, "x0": list(task.x0), "x": best["x"], "params": _scalars(best["params"]),
-            "objective": best["objective"], "objective_physical": best.get("objective_physical"),
+            "objective": best["objective"], "objective_smooth": best["objective"],
+            "objective_physical": best.get("objective_physical"), "exact": best.get("exact"),
+            "smooth": best.get("smooth"), "warnings": best.get("warnings", []),
             "constraints": best.get("constraints", {}), "stop_reason": history.stop_reason,
             "status": history.stop_reason.split(":")[0], "iterations": len(history.iterates) - 1,
             "feasible": kkt is not None and kkt["violation"] <= ctol, "kkt": kkt,
@@ -156,24 +158,30 @@ def parse_pareto(text: str) -> tuple[str, list[float]]:
 
 
 def _prepare(design, objective, scene, constraints, hold, options: dict):
-    """The objective calibrated once at the given start, as ``loop.run`` would."""
+    """The objective calibrated once at the given start, as ``loop.run`` would, and checked to be
+    informative there (``loop.check_objective_start``: a ValueError before any run)."""
     import ehl_jax
 
-    from .loop import numerics
+    from .loop import _design_grid, check_objective_start, numerics, problem_of
     from .problem import HOLDS
 
-    grid, config = options.get("grid"), options.get("config")
-    default_grid, default_config = numerics()
-    grid, config = grid or default_grid, config or default_config
+    config = options.get("config") or numerics()[1]
     x0 = design.initial(scene)
     start_scene = design.scene(x0, scene)
+    grid, _ = _design_grid(start_scene, options.get("grid"), options.get("accuracy"))
     extra = tuple(dict.fromkeys(c.observable for c in constraints))
     if hold in ("footprint", "volume"):
         extra = tuple(dict.fromkeys(extra + (Constraint(HOLDS[hold], "<=", 1.0).observable,)))
-    if objective.calibrated:
-        return objective
     model = ehl_jax.scene_model(start_scene, grid)
-    return objective.calibrate(start_scene, design.wrt(), grid=grid, config=config, extra=extra, model=model)
+    if not objective.calibrated:
+        objective = objective.calibrate(start_scene, design.wrt(), grid=grid, config=config, extra=extra,
+                                        model=model)
+    problem = problem_of(design, objective, start_scene, constraints, hold, grid=grid, config=config,
+                         model=model)
+    point = problem.evaluate(x0)
+    if point.ok:
+        check_objective_start(objective, point, start_scene)
+    return objective
 
 
 def _execute(tasks: list, executor, log) -> list:
@@ -255,7 +263,8 @@ def run_pareto(design, objective, scene, name: str, levels, *, constraints=(), h
     records = _execute(tasks, executor, log)
     label = {i: Constraint(name, "<=", level).label for i, level in enumerate(levels)}
     points = [{"level": level, "label": label[i], "objective": r.get("objective"),
-               "objective_physical": r.get("objective_physical"),
+               "objective_smooth": r.get("objective"), "objective_physical": r.get("objective_physical"),
+               "exact": r.get("exact"), "smooth": r.get("smooth"), "warnings": r.get("warnings", []),
                "value": (r.get("constraints") or {}).get(label[i]), "params": r.get("params"),
                "status": r.get("status"), "stop_reason": r.get("stop_reason", r.get("message")),
                "feasible": r.get("feasible", False), "kkt": r.get("kkt"), "verification": r.get("verification"),

@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -70,6 +71,7 @@ class Evaluation:
     status: str
     message: str = ""
     extra: dict = dataclasses.field(default_factory=dict)  # {observable name: (value, gradient dict)} of the same run
+    exact: dict = dataclasses.field(default_factory=dict)  # {Observables field: value} of exact.READERS
 
     @property
     def ok(self) -> bool:
@@ -118,18 +120,35 @@ class Objective:
         return jnp.asarray([self.w_bubble / self.bubble_ref, -self.w_area / self.area_ref])
 
     def _call(self, scene, wrt, coefficients, grid, config, model=None, extra=(), log=False):
+        """One run: J, the ``extra`` observables with their gradients and the exact observables
+        (optimize.exact.READERS: extra outputs of the same solve in forward mode; in reverse
+        mode, where each output costs a backward pass, a separate forward solve of one tangent)."""
+        from .exact import READERS, values_of
+
+        forward = config is None or isinstance(config.adjoint, diffrax.ForwardMode)
+        threshold = jnp.asarray(self.contact_threshold, jnp.float64)
+        readers = READERS if forward else ()
         results = ehl_jax.value_and_grad_many(
-            ((_LogArea if log else _Weighted)(coefficients), *extra),
+            ((_LogArea if log else _Weighted)(coefficients), *extra, *readers),
             scene,
             wrt=wrt,
             grid=grid,
             config=config,
             model=model,
-            contact_threshold=jnp.asarray(self.contact_threshold, jnp.float64),
+            contact_threshold=threshold,
         )
         first = results[0]
-        others = {name: (float(r.value), dict(r.gradient)) for name, r in zip(extra, results[1:])}
-        return Evaluation(float(first.value), dict(first.gradient), first.status, first.message, others)
+        split = 1 + len(extra)
+        others = {name: (float(r.value), dict(r.gradient)) for name, r in zip(extra, results[1:split])}
+        if forward:
+            exact = values_of(results[split:])
+        else:
+            one = dataclasses.replace(config, adjoint=diffrax.ForwardMode())
+            runs = ehl_jax.value_and_grad_many(READERS, scene, wrt=("viscosity",), grid=grid, model=model,
+                                               config=one, contact_threshold=threshold)
+            exact = values_of(runs)
+        return Evaluation(float(first.value), dict(first.gradient), first.status, first.message, others,
+                          exact)
 
     def calibrate(self, scene, wrt, *, grid=None, config=None, extra=(), model=None) -> "Objective":
         """A copy with the threshold and the references set from the initial ``scene``."""

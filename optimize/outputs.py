@@ -13,7 +13,9 @@ fixed scales, on the run's pinned grid, in the run's AD mode), per cell [1/m] an
 
 verification (best.json "verification"): the best design re-run on ``verify_cells`` cells
 (default 400, its own clustered grid) at rtol = atol = ``VERIFY_RTOL``, its objective and
-constraint values beside those of the run and their relative differences.
+constraint values beside those of the run and their relative differences, and the exact
+observables (optimize.exact) beside the design grid's, with a line in "warnings" for each that
+moved by more than 5 %.
 """
 
 from __future__ import annotations
@@ -82,9 +84,13 @@ def write_sensitivity(out: Path, sens: ehl_jax.ProfileSensitivity, r_out: float,
     return summary
 
 
-def verify(problem, x, run_values: dict, cells: int = VERIFY_CELLS, rtol: float = VERIFY_RTOL) -> dict:
+def verify(problem, x, run_values: dict, cells: int = VERIFY_CELLS, rtol: float = VERIFY_RTOL,
+           run_exact: dict | None = None) -> dict:
     """The design x re-run on ``cells`` cells at rtol = atol = ``rtol``: objective and
-    constraint values against the run's ``run_values`` ({"objective": J, label: value})."""
+    constraint values against the run's ``run_values`` ({"objective": J, label: value}), and
+    the exact observables (optimize.exact, SI) against the design grid's ``run_exact``: one
+    line in "warnings" for each that differs by more than ``exact.VERIFY_WARN`` (5 %)."""
+    from .exact import VERIFY_WARN, block, relative_differences
     from .loop import numerics
 
     grid, config = numerics(cells, True, rtol, rtol)
@@ -98,5 +104,16 @@ def verify(problem, x, run_values: dict, cells: int = VERIFY_CELLS, rtol: float 
         ref = run_values.get(key)
         ok = ref is not None and math.isfinite(value) and math.isfinite(ref)
         rel[key] = abs(value - ref) / max(abs(value), 1e-300) if ok else None
+    exact = block(ev.exact, scene)["exact"]
+    run_exact = dict(run_exact or {})
+    exact_rel = relative_differences(exact, run_exact)
+    design_cells = int(problem.grid.n_cells) if problem.grid is not None else None
+    warnings = [f"exact {key} differs by {d:.1%} between the design grid ({design_cells} cells: "
+                f"{run_exact[key]:.4g}) and the verification at {cells} cells ({exact[key]:.4g}), more than "
+                f"{VERIFY_WARN:.0%}: the design grid is too coarse for it (a finer --grid or a smaller "
+                "--accuracy)"
+                for key, d in exact_rel.items() if d is not None and d > VERIFY_WARN]
     return {"cells": cells, "rtol": rtol, "atol": rtol, "status": ev.status, "message": ev.message,
-            "values": fine, "run_values": run_values, "relative_difference": rel}
+            "values": fine, "run_values": run_values, "relative_difference": rel, "exact": exact,
+            "run_exact": run_exact, "exact_relative_difference": exact_rel, "warn_above": VERIFY_WARN,
+            "warnings": warnings}

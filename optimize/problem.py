@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .exact import block as exact_block
 from .lagrangian import Point
 
 @eqx.filter_jit
@@ -152,9 +153,10 @@ class Problem:
     def evaluate(self, x) -> Point:
         x = np.asarray(x, dtype=np.float64)
         d, m = x.size, len(self.constraints) + (1 if self.point_hold else 0)
+        scene = self.design.scene(x, self.scene)
         try:
-            ev = self.objective.evaluate(self.design.scene(x, self.scene), self.design.wrt(), grid=self.grid,
-                                         config=self.config, model=self.model, extra=self.extra)
+            ev = self.objective.evaluate(scene, self.design.wrt(), grid=self.grid, config=self.config,
+                                         model=self.model, extra=self.extra)
         except (ValueError, eqx.EquinoxRuntimeError) as exc:  # a design the simulator refuses, or a failed solve
             # (eqx raises where EQX_ON_ERROR is not nan; the step is then rejected like any failed run)
             return Point(math.nan, np.full(d, math.nan), np.full(m, math.nan), np.full((m, d), math.nan), "refused", str(exc))
@@ -174,4 +176,5 @@ class Problem:
             jac.append(g)
             values[self.labels[-1]] = (value + 1.0) * self.point_hold[1]
         return Point(ev.value, grad, np.array(c, dtype=np.float64), np.array(jac, dtype=np.float64).reshape(m, d),
-                     ev.status, ev.message, {"constraints": values})
+                     ev.status, ev.message, {"constraints": values, "raw": dict(getattr(ev, "exact", {})),
+                                             **exact_block(getattr(ev, "exact", {}), scene)})
