@@ -632,6 +632,9 @@ def _many(args, design, objective, scene, grid, config, constraints, outputs, st
                       + ", ".join(f"{k} {v:.3g}" for k, v in sp["params_spread"].items()) + f"; best {sp['best_start']}")
             else:
                 print(f"multistart: none of the {len(records)} starts reached a feasible optimum")
+            for r in records:
+                if r.get("objective") is not None:
+                    print(f"  {r['label']}: smooth J={_num(r['objective'])}; {exact_line(r)}")
             print(f"wrote {args.out}/multistart.json and one run folder per start")
     finally:
         if executor is not None:

@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import ehl_jax
 
 __all__ = ["EXACT_FIELDS", "FAR_FROM_CONTACT", "NO_BUBBLE", "READERS", "SMOOTH_FIELDS", "VERIFY_WARN", "block",
-           "check_informative", "relative_differences", "values_of"]
+           "check_informative", "floors", "relative_differences", "values_of"]
 
 # record key: (Observables field, unit: None (already SI), "L" or "H" of the design's scene)
 EXACT_FIELDS = {
@@ -86,16 +86,27 @@ def block(values: dict, scene) -> dict:
     return {"exact": exact, "smooth": smooth}
 
 
-def relative_differences(fine: dict, coarse: dict) -> dict:
-    """|fine - coarse| / max(|fine|, |coarse|) per key (0 where both are 0, None where either is
-    missing or not finite)."""
+def floors(scene) -> dict:
+    """The magnitude below which an exact observable counts as zero in ``relative_differences``
+    (1 % of L for the radii, 0.1 % of H for the gaps, 1e-6 H L^2 for the bubble, 1e-4 L^2 for the
+    area): a rim on the axis (its radius the first cell's, grid-dependent) or a vanishing bubble
+    does not raise the 5 % warning."""
+    sc = ehl_jax.scales(scene)
+    length, height = float(sc.radius), float(sc.height)
+    return {"bubble_volume_m3": 1e-6 * float(sc.volume), "contact_area_m2": 1e-4 * length**2, "p_peak_pa": 0.0,
+            "r_seal_m": 1e-2 * length, "h_seal_m": 1e-3 * height, "r_rim_m": 1e-2 * length, "h_min_m": 1e-3 * height}
+
+
+def relative_differences(fine: dict, coarse: dict, floor: dict | None = None) -> dict:
+    """|fine - coarse| / max(|fine|, |coarse|, floor) per key (0 where both are 0, None where
+    either is missing or not finite)."""
     out = {}
     for key, value in fine.items():
         ref = coarse.get(key)
         if value is None or ref is None or not (math.isfinite(value) and math.isfinite(ref)):
             out[key] = None
         else:
-            scale = max(abs(value), abs(ref))
+            scale = max(abs(value), abs(ref), (floor or {}).get(key, 0.0))
             out[key] = 0.0 if scale == 0 else abs(value - ref) / scale
     return out
 

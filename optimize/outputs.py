@@ -90,7 +90,7 @@ def verify(problem, x, run_values: dict, cells: int = VERIFY_CELLS, rtol: float 
     constraint values against the run's ``run_values`` ({"objective": J, label: value}), and
     the exact observables (optimize.exact, SI) against the design grid's ``run_exact``: one
     line in "warnings" for each that differs by more than ``exact.VERIFY_WARN`` (5 %)."""
-    from .exact import VERIFY_WARN, block, relative_differences
+    from .exact import VERIFY_WARN, block, floors, relative_differences
     from .loop import numerics
 
     grid, config = numerics(cells, True, rtol, rtol)
@@ -106,7 +106,7 @@ def verify(problem, x, run_values: dict, cells: int = VERIFY_CELLS, rtol: float 
         rel[key] = abs(value - ref) / max(abs(value), 1e-300) if ok else None
     exact = block(ev.exact, scene)["exact"]
     run_exact = dict(run_exact or {})
-    exact_rel = relative_differences(exact, run_exact)
+    exact_rel = relative_differences(exact, run_exact, floors(scene))
     design_cells = int(problem.grid.n_cells) if problem.grid is not None else None
     warnings = [f"exact {key} differs by {d:.1%} between the design grid ({design_cells} cells: "
                 f"{run_exact[key]:.4g}) and the verification at {cells} cells ({exact[key]:.4g}), more than "

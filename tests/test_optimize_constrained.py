@@ -189,7 +189,8 @@ def test_cli_multistart_and_pareto(tmp_path):
         best = json.loads((out / f"level_{i:02d}" / "best.json").read_text())
         assert p["value"] == best["constraints"][p["label"]] and p["objective"] == best["objective"]
         # the exact observables beside the smooth objective (optimize/exact.py)
-        assert p["objective_smooth"] == p["objective"] and p["exact"] == best["exact"] and p["exact"]["p_peak_pa"] > 0
+        assert p["objective_smooth"] == p["objective"] and p["exact"] == best["exact"]
+        assert p["exact"]["p_peak_pa"] > 0
     # 80 kPa is above p_peak at the start (75 kPa): that level is feasible from the first point
     assert pareto["points"][1]["feasible"]
     code, _, err = _cli(["--pareto", "p_peak:1,1", "--steps", "0", "--out", str(tmp_path / "bad")])

@@ -38,8 +38,8 @@ SCENE = optimize.default_scene(n=2.0)
 
 def _values(h_min_m, area, bubble=1e-12):
     sc = ehl_jax.scales(SCENE)
-    return {"h_min": h_min_m / float(sc.height), "contact_area_physical": area, "bubble_volume_smooth_physical": bubble,
-            "bubble_volume_physical": bubble}
+    return {"h_min": h_min_m / float(sc.height), "contact_area_physical": area,
+            "bubble_volume_smooth_physical": bubble, "bubble_volume_physical": bubble}
 
 
 def test_start_check_names_numbers_and_remedy():
@@ -71,12 +71,13 @@ def test_reported_contact_command_exits_2_with_the_remedy(tmp_path):
     from optimize.cli import _parse_args, _setup
 
     out = tmp_path / "contact"
-    argv = ["--fluid", "water", "--V", "0.1", "--objective", "contact", "--constraint", "p_peak<=75e3", "--steps",
-            "4", "--no-plots", "--out", str(out)]
+    argv = ["--fluid", "water", "--V", "0.1", "--objective", "contact", "--constraint", "p_peak<=75e3",
+            "--steps", "4", "--no-plots", "--out", str(out)]
     code, text, err = _cli(argv)
     assert code == 2, err
     line = [s for s in err.splitlines() if s.startswith("error:")]
-    assert len(line) == 1 and "numerically zero" in line[0] and "--roughness" in line[0] and "log-contact" in line[0]
+    assert len(line) == 1 and "numerically zero" in line[0]
+    assert "--roughness" in line[0] and "log-contact" in line[0]
     assert "h_min = " in line[0] and "grid 48 cells (ehl_jax.auto_resolution" in text
     assert "iter   1" not in text and not out.exists()
     # the same problem through the Python API (the CLI's own objects: the compiled program is reused)
@@ -97,8 +98,9 @@ def test_divergence_stops_with_its_own_status():
     pt = evaluate(np.zeros(1))
     state = State(np.zeros(1), pt, np.zeros(0), 10.0, grad0=20.0, f0=-1.0)
     records = []
-    state, _, stop = solve(evaluate, state, make_optimizer("adam", 0.1).init(np.zeros(1)), np.array([-np.inf]),
-                           np.array([np.inf]), np.zeros(0, bool), Settings(steps=40, inner_steps=50),
+    state, _, stop = solve(evaluate, state, make_optimizer("adam", 0.1).init(np.zeros(1)),
+                           np.array([-np.inf]), np.array([np.inf]), np.zeros(0, bool),
+                           Settings(steps=40, inner_steps=50),
                            on_iterate=lambda r, o, s: records.append(r))
     assert stop.startswith("diverged: J = ") and "more than 1e+06 times" in stop, stop
     assert records[-1]["diverged"] and not any(r.get("diverged") for r in records[:-1])
@@ -125,8 +127,9 @@ def test_cli_records_exact_observables_and_stops_diverged(tmp_path, monkeypatch)
     config = json.loads((out / "config.json").read_text())
     choice = config["numerics"]["design_grid"]
     cells = ehl_jax.auto_resolution(4.0, choice["stokes"], 0.5)[0].n_cells
-    assert choice["rule"] == "auto_resolution" and choice["accuracy"] == 0.5 and choice["cells"] == cells == 32
-    assert config["numerics"]["grid"]["n_cells"] == 32 and "grid 32 cells (ehl_jax.auto_resolution at accuracy 0.5" in text
+    assert choice["rule"] == "auto_resolution" and choice["accuracy"] == 0.5
+    assert choice["cells"] == cells == config["numerics"]["grid"]["n_cells"] == 32
+    assert "grid 32 cells (ehl_jax.auto_resolution at accuracy 0.5" in text
     history = json.loads((out / "history.json").read_text())
     assert len(history) == 2 and history[-1]["diverged"] and calls == [1]
     for it in history:
@@ -159,8 +162,8 @@ def test_verification_warns_where_an_exact_value_moved():
             return Evaluation(1.0, {}, "rebound", "", {}, raw)
 
     design = types.SimpleNamespace(scene=lambda x, s: s, wrt=lambda: ("n",))
-    problem = types.SimpleNamespace(design=design, objective=_Objective(), scene=SCENE, constraints=(), extra=(),
-                                    grid=ehl_jax.GridConfig(n_cells=48))
+    problem = types.SimpleNamespace(design=design, objective=_Objective(), scene=SCENE, constraints=(),
+                                    extra=(), grid=ehl_jax.GridConfig(n_cells=48))
     run_exact = dict(block(raw, SCENE)["exact"], bubble_volume_m3=1.0e-12, p_peak_pa=7.0e4)
     ver = verify(problem, np.zeros(1), {"objective": 1.0}, cells=32, run_exact=run_exact)
     assert ver["exact"]["h_min_m"] == pytest.approx(1e-2 * float(sc.height))
