@@ -28,7 +28,8 @@ history.json (the initial point and one entry per iteration: objective, constrai
 residuals, multipliers, penalty, params, status, gradient, rejected trials, wall time, and at
 every outer update its "kkt" record), best.json, optimizer_state.npz, summary.json, and at the
 end convergence.png and profiles.png. Every record has the smooth objective ("objective_smooth")
-beside the exact observables of the same design in SI ("exact", "smooth": exact.py). ``resume(out, steps)`` continues a folder.
+beside the exact observables of the same design in SI ("exact", "smooth": exact.py).
+``resume(out, steps)`` continues a folder.
 """
 
 from __future__ import annotations
@@ -640,8 +641,8 @@ def _post(history: History, outputs: Outputs, log) -> None:
 def _verification_warnings(best: dict, log) -> None:
     """A ``warning:`` line for every exact observable whose design-grid value differs from the
     fine re-run's by more than ``exact.VERIFY_WARN``; recorded in best.json "warnings"."""
-    lines = best["verification"].get("warnings", [])
-    best["warnings"] = list(best.get("warnings", [])) + lines
+    lines = list(best["verification"].get("warnings", []))
+    best["warnings"] = lines
     for text in lines:
         log(f"warning: {text}")
 
