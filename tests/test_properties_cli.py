@@ -88,6 +88,7 @@ OPTIMIZE_FLAGS = {
     "--poisson": _floats_outside(-1.0, 0.5, closed=(False, True)),
     "--w-bubble": _text(st.floats(max_value=-1e-300, allow_nan=False, allow_infinity=False)),
     "--contact-threshold": NOT_POSITIVE,
+    "--accuracy": _floats_outside(0.0, 1.0),
 }
 
 
