@@ -2,10 +2,10 @@
 
 The optimiser minimises smooth stand-ins (the soft-minimum bubble volume, the logistic contact
 area, the log-sum-exp peak pressure: docs/model.md section 12); a designer needs the exact
-numbers. Every evaluation of the loop reads them from the same solve (``READERS``: in forward
-mode they are extra outputs of the one forward-mode solve, nearly free; in reverse mode a
-separate forward solve with one tangent) and every record of history.json, best.json,
-pareto.json carries
+numbers. Every evaluation of the loop reads them at the same design (``READERS``: in forward
+mode extra outputs of the gradient's own forward-mode solve; in reverse mode, where each output
+would cost a backward pass, one more solve without tangents) and every record of history.json,
+best.json, pareto.json carries
 
     "exact":  bubble_volume_m3 (the liquid sealed by the outermost neck), contact_area_m2 (the
               hard area where the end gap is below the threshold), p_peak_pa, r_seal_m, h_seal_m

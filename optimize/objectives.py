@@ -62,6 +62,26 @@ class _Weighted(eqx.Module):
         return self.coefficients[0] * out.bubble_volume_smooth_physical + self.coefficients[1] * out.contact_area_physical
 
 
+def _exact_values(scene, grid, config, model, threshold) -> dict:
+    """{field: value} of optimize.exact.READERS from one more solve of the design, for reverse
+    mode (where each extra output of the gradient's solve costs a backward pass): a solve
+    without tangents through ehl_jax's forward-run path (``objective_value``'s, stacked; 24 ms
+    against 42 ms for one forward tangent, bernstein:16 at 64 cells), else a forward-mode solve
+    of one tangent through the public ``value_and_grad_many``."""
+    from .exact import READERS, values_of
+
+    try:
+        from ehl_jax._gradients import _as_arrays, _model_and_threshold, _Stacked, _value, gradient_config
+    except ImportError:  # the private path moved: the public one, one tangent more
+        one = dataclasses.replace(config, adjoint=diffrax.ForwardMode())
+        return values_of(ehl_jax.value_and_grad_many(READERS, scene, wrt=("viscosity",), grid=grid, model=model,
+                                                     config=one, contact_threshold=threshold))
+    model, threshold = _model_and_threshold(scene, grid, model, threshold)
+    values, _ = _value(_Stacked(READERS), _as_arrays(scene), model, gradient_config(config), ehl_jax.Smoothing(),
+                       threshold)
+    return values_of(np.asarray(values, dtype=np.float64))
+
+
 @dataclasses.dataclass(frozen=True)
 class Evaluation:
     """Scaled objective, its gradient by physical scene field, the run's status and message."""
@@ -122,7 +142,7 @@ class Objective:
     def _call(self, scene, wrt, coefficients, grid, config, model=None, extra=(), log=False):
         """One run: J, the ``extra`` observables with their gradients and the exact observables
         (optimize.exact.READERS: extra outputs of the same solve in forward mode; in reverse
-        mode, where each output costs a backward pass, a separate forward solve of one tangent)."""
+        mode, where each output costs a backward pass, one more solve without tangents)."""
         from .exact import READERS, values_of
 
         forward = config is None or isinstance(config.adjoint, diffrax.ForwardMode)
@@ -143,10 +163,7 @@ class Objective:
         if forward:
             exact = values_of(results[split:])
         else:
-            one = dataclasses.replace(config, adjoint=diffrax.ForwardMode())
-            runs = ehl_jax.value_and_grad_many(READERS, scene, wrt=("viscosity",), grid=grid, model=model,
-                                               config=one, contact_threshold=threshold)
-            exact = values_of(runs)
+            exact = _exact_values(scene, grid, config, model, threshold)
         return Evaluation(float(first.value), dict(first.gradient), first.status, first.message, others,
                           exact)
 

@@ -199,3 +199,21 @@ def test_cli_default_accuracy_is_the_loops():
 
     assert cli.DEFAULT_ACCURACY == loop.DEFAULT_ACCURACY
     assert cli.build_parser().parse_args([]).grid is None
+
+
+@pytest.mark.slow  # three compilations (forward, reverse, the reverse mode's exact run): 94 s on a loaded machine
+def test_exact_values_agree_between_ad_modes():
+    """The exact block is the same whether it comes out of the forward-mode gradient's solve or,
+    in reverse mode, from its own solve without tangents."""
+    design = optimize.PowerLawDesign(vary=("n",), normalise=7.1e-3)
+    scene = design.scene(design.initial(SCENE), SCENE)
+    values = []
+    for mode in ("forward", "reverse"):
+        grid, config = optimize.numerics(32, mode=mode)
+        model = ehl_jax.scene_model(scene, grid)
+        objective = optimize.bubble().calibrate(scene, design.wrt(), grid=grid, config=config, model=model)
+        values.append(objective.evaluate(scene, design.wrt(), grid=grid, config=config, model=model).exact)
+    forward, reverse = values
+    assert forward["bubble_volume_physical"] > 0 and forward["p_peak_physical"] > 0
+    for key, value in forward.items():
+        assert reverse[key] == pytest.approx(value, rel=1e-9, nan_ok=True), key
