@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -61,6 +62,26 @@ class _Weighted(eqx.Module):
         return self.coefficients[0] * out.bubble_volume_smooth_physical + self.coefficients[1] * out.contact_area_physical
 
 
+def _exact_values(scene, grid, config, model, threshold) -> dict:
+    """{field: value} of optimize.exact.READERS from one more solve of the design, for reverse
+    mode (where each extra output of the gradient's solve costs a backward pass): a solve
+    without tangents through ehl_jax's forward-run path (``objective_value``'s, stacked; 24 ms
+    against 42 ms for one forward tangent, bernstein:16 at 64 cells), else a forward-mode solve
+    of one tangent through the public ``value_and_grad_many``."""
+    from .exact import READERS, values_of
+
+    try:
+        from ehl_jax._gradients import _as_arrays, _model_and_threshold, _Stacked, _value, gradient_config
+    except ImportError:  # the private path moved: the public one, one tangent more
+        one = dataclasses.replace(config, adjoint=diffrax.ForwardMode())
+        return values_of(ehl_jax.value_and_grad_many(READERS, scene, wrt=("viscosity",), grid=grid, model=model,
+                                                     config=one, contact_threshold=threshold))
+    model, threshold = _model_and_threshold(scene, grid, model, threshold)
+    values, _ = _value(_Stacked(READERS), _as_arrays(scene), model, gradient_config(config), ehl_jax.Smoothing(),
+                       threshold)
+    return values_of(np.asarray(values, dtype=np.float64))
+
+
 @dataclasses.dataclass(frozen=True)
 class Evaluation:
     """Scaled objective, its gradient by physical scene field, the run's status and message."""
@@ -70,6 +91,7 @@ class Evaluation:
     status: str
     message: str = ""
     extra: dict = dataclasses.field(default_factory=dict)  # {observable name: (value, gradient dict)} of the same run
+    exact: dict = dataclasses.field(default_factory=dict)  # {Observables field: value} of exact.READERS
 
     @property
     def ok(self) -> bool:
@@ -118,18 +140,32 @@ class Objective:
         return jnp.asarray([self.w_bubble / self.bubble_ref, -self.w_area / self.area_ref])
 
     def _call(self, scene, wrt, coefficients, grid, config, model=None, extra=(), log=False):
+        """One run: J, the ``extra`` observables with their gradients and the exact observables
+        (optimize.exact.READERS: extra outputs of the same solve in forward mode; in reverse
+        mode, where each output costs a backward pass, one more solve without tangents)."""
+        from .exact import READERS, values_of
+
+        forward = config is None or isinstance(config.adjoint, diffrax.ForwardMode)
+        threshold = jnp.asarray(self.contact_threshold, jnp.float64)
+        readers = READERS if forward else ()
         results = ehl_jax.value_and_grad_many(
-            ((_LogArea if log else _Weighted)(coefficients), *extra),
+            ((_LogArea if log else _Weighted)(coefficients), *extra, *readers),
             scene,
             wrt=wrt,
             grid=grid,
             config=config,
             model=model,
-            contact_threshold=jnp.asarray(self.contact_threshold, jnp.float64),
+            contact_threshold=threshold,
         )
         first = results[0]
-        others = {name: (float(r.value), dict(r.gradient)) for name, r in zip(extra, results[1:])}
-        return Evaluation(float(first.value), dict(first.gradient), first.status, first.message, others)
+        split = 1 + len(extra)
+        others = {name: (float(r.value), dict(r.gradient)) for name, r in zip(extra, results[1:split])}
+        if forward:
+            exact = values_of(results[split:])
+        else:
+            exact = _exact_values(scene, grid, config, model, threshold)
+        return Evaluation(float(first.value), dict(first.gradient), first.status, first.message, others,
+                          exact)
 
     def calibrate(self, scene, wrt, *, grid=None, config=None, extra=(), model=None) -> "Objective":
         """A copy with the threshold and the references set from the initial ``scene``."""
