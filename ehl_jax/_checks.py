@@ -182,6 +182,13 @@ def check_grid(grid, *, scenes: int = 1, parameters: int = 0) -> None:
     for name, unit in (("rim_radius", "units of L"), ("rim_width", "units of L"), ("outer_gap", "units of H")):
         if getattr(grid, name) is not None:
             check_positive(name, getattr(grid, name), unit)
+    from ._discretise import AXIS_EXTENT, CONTACT_FRACTION  # (_discretise imports this module)
+
+    if grid.axis_fraction is not None:
+        # the axis part's share comes out of the plateau's
+        check_in_range("axis_fraction", grid.axis_fraction, 0.0, CONTACT_FRACTION, closed=(True, False))
+    if grid.axis_width is not None:
+        check_in_range("axis_width", grid.axis_width, 0.0, AXIS_EXTENT, unit="units of L", closed=(False, True))
     check_memory(int(n_cells), scenes=scenes, parameters=parameters)
 
 

@@ -8,11 +8,12 @@ import equinox as eqx
 
 from ._checks import check_grid
 from ._dynamics import Discretisation
-from ._profiles import AbstractProfile
 from ._grid import clustered_grid, uniform_grid
 from ._kernel import elastic_kernel
+from ._profiles import AbstractProfile
 
-__all__ = ["GridConfig", "discretise", "dry_rim_radius", "default_rim_width", "outer_radius"]
+__all__ = ["GridConfig", "default_axis_fraction", "default_axis_width", "default_rim_width", "discretise",
+           "dry_rim_radius", "outer_radius"]
 
 
 class GridConfig(eqx.Module):
@@ -27,6 +28,14 @@ class GridConfig(eqx.Module):
     R_out = 6, where every implicit step failed). With 300 the truncation acts for n > 3.57
     only (R_out 4.9 at n = 4, 2.9 at n = 6, 2.2 at n = 8); at n = 6, St = 1000, 200 cells it
     moved the bubble volume by 1e-4 (relative) and took a quarter fewer steps.
+
+    axis_fraction, axis_width: the clustering's axis part (docs/model.md section 15), for the
+    peak pressure of sharp tips, which sits on the axis: its share of the cells, in [0, 0.35)
+    (taken out of the contact plateau's 0.35), and its core a in (0, 0.2] (units of L; the cells
+    grow geometrically from about a ln(0.2 / a) / (N share) at the axis to r ~ 0.2). None: from
+    n and N (``default_axis_fraction``, ``default_axis_width``): share 0.2 and a = 1e-3 max(1,
+    N / 200) for n <= 1.5, fading smoothly to none at n = 2; none for n >= 2, whose grid is the
+    three-part one bit for bit. 0 turns the axis part off.
     """
 
     n_cells: int = 200
@@ -35,6 +44,8 @@ class GridConfig(eqx.Module):
     rim_radius: float | None = None
     rim_width: float | None = None
     outer_gap: float | None = 300.0
+    axis_fraction: float | None = None
+    axis_width: float | None = None
 
 
 def dry_rim_radius(n: float) -> float:
@@ -54,6 +65,65 @@ def default_rim_width(stokes: float) -> float:
     """Half-width of the rim clustering: 0.05 at St = 1000, widening as the neck thickens
     at lower St (h_min ~ St^(-2/3), neck width ~ h_min^(1/2))."""
     return min(0.3, max(0.01, 0.05 * (1000.0 / stokes) ** (1.0 / 3.0)))
+
+
+CONTACT_FRACTION = 0.35  # the plateau's share of the cells (the axis part's share is taken out of it)
+AXIS_FRACTION = 0.2  # the axis part's share for the sharpest tips (n <= AXIS_FULL_EXPONENT)
+AXIS_FULL_EXPONENT = 1.5  # at and below it the full axis part; none from n = 2 (the paraboloid) up
+AXIS_EXTENT = 0.2  # b: beyond r ~ b (units of L) the axis part fades like r^-2
+AXIS_CORE = 1e-3  # a at 200 cells and below (units of L); a grows with N above 200
+AXIS_RATIO = 1.55  # the most the axis grading lets neighbouring cells differ (binds below 61 cells only)
+
+
+def _axis_ramp(n: float) -> float:
+    """1 for n <= AXIS_FULL_EXPONENT, 0 for n >= 2, a smoothstep (C^1) between."""
+    x = min(1.0, max(0.0, (2.0 - float(n)) / (2.0 - AXIS_FULL_EXPONENT)))
+    return x * x * (3.0 - 2.0 * x)
+
+
+def default_axis_fraction(n: float) -> float:
+    """Share of the cells given to the clustering's axis part (docs/model.md section 15).
+
+    Sharp tips put their peak pressure on the axis as a near-cusp (in dry contact p(0) - p(r)
+    ~ r^(n - 1)), rounded off only where the gap doubles, r ~ 1e-4 to 1e-3 L at n = 1.2 and St =
+    1000: the three-part grid's first cell (1.5e-2 L at 200 cells) missed 16 % of the peak there.
+    At n = 2 the peak is flat on the axis, for n > 2 it sits off the axis towards the rim, and
+    the three-part grid resolves it within 0.15 % (benchmarks/peak_resolution.py).
+
+    Args:
+        n: the profile's (reference) exponent.
+
+    Returns:
+        AXIS_FRACTION (0.2) for n <= AXIS_FULL_EXPONENT (1.5), a smoothstep (C^1 in n) down to 0
+        at n = 2, and exactly 0 for n >= 2.
+    """
+    return AXIS_FRACTION * _axis_ramp(n)
+
+
+def default_axis_width(n: float, n_cells: int) -> float:
+    """Core a of the axis part (units of L), whose cells grow geometrically from about
+    a ln(b / a) / (N share) at the axis up to r ~ b = AXIS_EXTENT.
+
+    Args:
+        n: the profile's (reference) exponent.
+        n_cells: N, the number of cells.
+
+    Returns:
+        a = AXIS_CORE max(1, N / 200) for n <= 1.5 (widened below 61 cells so that the grading's
+        ratio exp(ln(b / a) / (N share)) stays under AXIS_RATIO), rising geometrically to b as
+        n -> 2 in step with the share, so that the grading's ratio stays that of the sharpest
+        tips: 1.14 at 200 cells, 1.51 at 64. The first cell is then 1.4e-4 L at 200 cells, 1.2e-4
+        at 400, 1.0e-4 at 800, 3e-4 at 100 and 5e-4 at 64 (n <= 1.5).
+
+    The first cell is kept from shrinking below ~1e-4 L as N grows: the pressure is read from
+    the displacement through the inverse elastic kernel, whose norm grows like 1 / (first
+    cell), and first cells of 3e-5 to 7e-5 L put spurious pressures (10 % to several times the
+    peak) on the axis cells of the interpolated saved and end states, at rtol 1e-6 and even
+    1e-8 (benchmarks/peak_resolution.py).
+    """
+    core = max(AXIS_CORE * max(1.0, n_cells / 200.0),
+               AXIS_EXTENT * math.exp(-math.log(AXIS_RATIO) * n_cells * AXIS_FRACTION))
+    return AXIS_EXTENT * (core / AXIS_EXTENT) ** _axis_ramp(n)
 
 
 def outer_radius(grid_config: GridConfig, n: float) -> float:
@@ -94,7 +164,11 @@ def discretise(grid_config: GridConfig, shape, stokes: float, scales=None) -> Di
         r_out = limit
     if grid_config.clustered:
         width = grid_config.rim_width if grid_config.rim_width is not None else default_rim_width(stokes)
-        grid = clustered_grid(grid_config.n_cells, r_out, r_rim=rim, rim_width=width)
+        axis = grid_config.axis_fraction if grid_config.axis_fraction is not None else default_axis_fraction(n)
+        core = grid_config.axis_width if grid_config.axis_width is not None else default_axis_width(n, grid_config.n_cells)
+        grid = clustered_grid(grid_config.n_cells, r_out, r_rim=rim, rim_width=width,
+                              contact_fraction=CONTACT_FRACTION - axis, axis_fraction=axis, axis_width=core,
+                              axis_extent=AXIS_EXTENT)
     else:
         grid = uniform_grid(grid_config.n_cells, r_out)
     return Discretisation(grid, elastic_kernel(grid))

@@ -853,11 +853,19 @@ def _cmd_gradient(args) -> int:
         point = {"n": n, "stokes": stokes}
     # one grid for the run and the shifted runs of --check-fd, its clustering recorded as used
     if grid.clustered:
-        from ehl_jax._discretise import default_rim_width, dry_rim_radius
+        from ehl_jax._discretise import (
+            default_axis_fraction,
+            default_axis_width,
+            default_rim_width,
+            dry_rim_radius,
+        )
 
-        grid = eqx.tree_at(lambda g: (g.rim_radius, g.rim_width), grid,
-                           (dry_rim_radius(float(scene.profile.reference_exponent)) if grid.rim_radius is None else grid.rim_radius,
-                            default_rim_width(stokes) if grid.rim_width is None else grid.rim_width),
+        n_ref = float(scene.profile.reference_exponent)
+        grid = eqx.tree_at(lambda g: (g.rim_radius, g.rim_width, g.axis_fraction, g.axis_width), grid,
+                           (dry_rim_radius(n_ref) if grid.rim_radius is None else grid.rim_radius,
+                            default_rim_width(stokes) if grid.rim_width is None else grid.rim_width,
+                            default_axis_fraction(n_ref) if grid.axis_fraction is None else grid.axis_fraction,
+                            default_axis_width(n_ref, grid.n_cells) if grid.axis_width is None else grid.axis_width),
                            is_leaf=lambda x: x is None)
     model = ehl_jax.discretise(grid, scene.profile, stokes, ehl_jax.scales(scene) if physical else None)
     print(
