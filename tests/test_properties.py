@@ -57,6 +57,9 @@ GRID_FIELDS = {
     "rim_radius": not_positive().filter(lambda v: v is not None),  # None: the default
     "rim_width": not_positive().filter(lambda v: v is not None),
     "outer_gap": not_positive().filter(lambda v: v is not None),
+    # the axis part's share comes out of the plateau's 0.35; its core is below its extent 0.2 L
+    "axis_fraction": outside(0.0, 0.35, closed=(True, False)).filter(lambda v: v is not None),
+    "axis_width": outside(0.0, 0.2, closed=(False, True)).filter(lambda v: v is not None),
 }
 SCENE = dict(n=2.0, k=0.01, approach_speed=2.0, mass=1e-3, e_star=1e6, viscosity=1e-3)
 SCENE_FIELDS = {
