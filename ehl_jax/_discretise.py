@@ -88,7 +88,8 @@ def default_axis_fraction(n: float) -> float:
     ~ r^(n - 1)), rounded off only where the gap doubles, r ~ 1e-4 to 1e-3 L at n = 1.2 and St =
     1000: the three-part grid's first cell (1.5e-2 L at 200 cells) missed 16 % of the peak there.
     At n = 2 the peak is flat on the axis, for n > 2 it sits off the axis towards the rim, and
-    the three-part grid resolves it within 0.15 % (benchmarks/peak_resolution.py).
+    the three-part grid resolves it within 0.25 % at 64 cells, 0.02 % at 200
+    (benchmarks/peak_resolution.py).
 
     Args:
         n: the profile's (reference) exponent.
@@ -117,9 +118,9 @@ def default_axis_width(n: float, n_cells: int) -> float:
 
     The first cell is kept from shrinking below ~1e-4 L as N grows: the pressure is read from
     the displacement through the inverse elastic kernel, whose norm grows like 1 / (first
-    cell), and first cells of 3e-5 to 7e-5 L put spurious pressures (10 % to several times the
+    cell), and first cells of 3e-5 to 7e-5 L put spurious pressures (8 % to four times the
     peak) on the axis cells of the interpolated saved and end states, at rtol 1e-6 and even
-    1e-8 (benchmarks/peak_resolution.py).
+    1e-8 (docs/benchmarks.md, "The peak pressure where it sits").
     """
     core = max(AXIS_CORE * max(1.0, n_cells / 200.0),
                AXIS_EXTENT * math.exp(-math.log(AXIS_RATIO) * n_cells * AXIS_FRACTION))
