@@ -35,6 +35,7 @@ SCRIPTS = {
     "default_run": "default_run.json",
     "cold_start": "cold_start_quick.json",
     "neck_resolution": "neck_resolution_quick.json",
+    "peak_resolution": "peak_resolution_quick.json",
     "film_models": "film_models_quick.json",
     "film_choice": "film_choice_quick.json",
     "design_cost": "design_cost.json",
@@ -61,7 +62,7 @@ def _load(name):
 # time budget): in the slow run (pytest -m slow)
 SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "bounce_energy",
         "gradient_solvers", "cost", "executor", "stability", "forward",
-        "cold_start", "neck_resolution", "film_models", "chord", "film_choice", "design_cost", "wmethod",
+        "cold_start", "neck_resolution", "peak_resolution", "film_models", "chord", "film_choice", "design_cost", "wmethod",
         "step_profile"}
 
 
