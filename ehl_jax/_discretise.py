@@ -76,9 +76,12 @@ AXIS_RATIO = 1.55  # the most the axis grading lets neighbouring cells differ (b
 
 
 def _axis_ramp(n: float) -> float:
-    """1 for n <= AXIS_FULL_EXPONENT, 0 for n >= 2, a smoothstep (C^1) between."""
+    """1 for n <= AXIS_FULL_EXPONENT, 0 for n >= 2, a smoothstep (C^1) between; 0 below 1e-9
+    (a share of 2e-10, under a millionth of a cell), so that an exponent a rounding error below 2
+    (a fitted table's) keeps the three-part grid instead of an axis core rounded onto its extent."""
     x = min(1.0, max(0.0, (2.0 - float(n)) / (2.0 - AXIS_FULL_EXPONENT)))
-    return x * x * (3.0 - 2.0 * x)
+    ramp = x * x * (3.0 - 2.0 * x)
+    return ramp if ramp >= 1e-9 else 0.0
 
 
 def default_axis_fraction(n: float) -> float:

@@ -60,6 +60,14 @@ def test_blunt_tip_grids_are_unchanged(n, n_cells, stokes):
     np.testing.assert_array_equal(_faces(n, stokes, n_cells=n_cells), _old_faces(n, stokes, n_cells))
 
 
+def test_exponent_a_rounding_error_below_two_keeps_the_three_part_grid():
+    """A fitted table's exponent 2 - 1e-12 (the tabulated paraboloid): no axis part, no refusal."""
+    n = 2.0 - 1e-12
+    assert default_axis_fraction(n) == 0.0
+    np.testing.assert_array_equal(_faces(n, 1000.0, n_cells=64), _old_faces(n, 1000.0, 64))
+    assert 0.0 < default_axis_fraction(1.9999) < 1e-6 and default_axis_width(1.9999, 200) < AXIS_EXTENT
+
+
 def test_axis_fraction_zero_is_the_three_part_grid_for_sharp_tips():
     np.testing.assert_array_equal(_faces(1.2, 1000.0, n_cells=200, axis_fraction=0.0), _old_faces(1.2, 1000.0, 200))
 
