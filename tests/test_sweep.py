@@ -29,7 +29,9 @@ from ehl_jax.cli import main
 from ehl_jax._dynamics import gap, split_state
 from ehl_jax._sweep import TABLE_FIELDS, solve_batch, solve_independent, stack, sweep
 
-GRID = ehl_jax.GridConfig(n_cells=32)
+# the three-part grid (no axis part for the cone): the step counts above were measured on it, and the
+# axis part's fine cells take the cone at N = 32 past 97 steps to its contact
+GRID = ehl_jax.GridConfig(n_cells=32, axis_fraction=0.0)
 CONFIG = ehl_jax.SolverConfig(max_steps=97)
 BATCH = 4
 EXPONENTS = (1.0, 2.0, 3.0)
