@@ -48,10 +48,18 @@ P1_DESIGNS = {  # label: run folder under docs/design/p1
     "free_form_100k": "free_form/level_02",
     "free_form_100k_continued": "free_form_100k_continued",
     "free_form_100k_relative_ftol": "free_form_100k_relative_ftol",
+    # the re-optimisation under the sealed volume (p1_least_bubble.py --out docs/design/p1/sealed_rerun),
+    # evaluated where its folders exist
+    "rerun_power_law_50k": "sealed_rerun/power_law/level_00",
+    "rerun_power_law_75k": "sealed_rerun/power_law/level_01",
+    "rerun_power_law_100k": "sealed_rerun/power_law/level_02",
+    "rerun_free_form_50k": "sealed_rerun/free_form/level_00",
+    "rerun_free_form_75k": "sealed_rerun/free_form/level_01",
+    "rerun_free_form_100k": "sealed_rerun/free_form/level_02",
 }
 P1_FRONT = ("power_law_50k", "power_law_75k", "power_law_100k")
 P1_ROBUST = ("power_law_75k", "free_form_75k_continued", "power_law_100k", "free_form_100k_relative_ftol",
-             "power_law_50k")
+             "power_law_50k", "rerun_free_form_75k")
 PERTURBATIONS = {"V0x0.9": ("speed", 0.9), "V0x1.1": ("speed", 1.1), "V0x1.12": ("speed", 1.12),
                  "etax0.8": ("viscosity", 0.8), "etax1.2": ("viscosity", 1.2)}
 ROUGHNESS = (0.3e-6, 1e-6, 3e-6)
@@ -69,6 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cells", default="64,400,800", help="grids of the nominal scene (default 64,400,800)")
     p.add_argument("--perturb-cells", default="400", help="grids of the perturbed scenes / check speeds (default 400)")
     p.add_argument("--rtol", type=float, default=1e-7, help="solver rtol = atol (default 1e-7)")
+    p.add_argument("--n-values", default=None,
+                   help="p2scan: exponents to run, comma-separated (default 1.2 to 2.4 in steps of 0.05)")
     p.add_argument("--summarise", action="store_true", help="only the summary and the plot from the JSON")
     return p
 
@@ -170,7 +180,7 @@ def run_p1(args, out: Path, docs: Path) -> None:
     jobs += [(label, p, c) for c in pcells for label in P1_ROBUST for p in PERTURBATIONS]
     for label, scene_label, c in jobs:
         key = f"{scene_label}@{c}"
-        if rec.done(label, key):
+        if rec.done(label, key) or not (docs / "p1" / P1_DESIGNS[label] / "best.json").exists():
             continue
         design, x, cfg = load_run(docs / "p1" / P1_DESIGNS[label])
         base = scene_of() if scene_label == "nominal" else perturbed(scene_label)
@@ -211,7 +221,9 @@ def run_p2scan(args, out: Path, docs: Path) -> None:
     done = {(r["cells"], round(r["n"], 6)) for r in data["rows"]}
     design = common.power_law()
     for c in [int(v) for v in args.cells.split(",")]:
-        for n in np.round(np.arange(1.2, 2.401, 0.05), 4):
+        ns = np.round(np.arange(1.2, 2.401, 0.05), 4) if args.n_values is None else \
+            [float(v) for v in args.n_values.split(",")]
+        for n in ns:
             if (c, round(float(n), 6)) in done:
                 continue
             rec = evaluate(design, [n], scene_of(), c, args.rtol, roughness=ROUGHNESS)
@@ -242,16 +254,25 @@ def run_p3(args, out: Path, docs: Path) -> None:
     cells = [int(c) for c in args.cells.split(",")]
     pcells = [int(c) for c in args.perturb_cells.split(",")]
     makers = {"power_law": common.power_law, "free_form": lambda: common.free_form(16)}
-    jobs = [(fam, key, v, c) for c in cells for v in p3["speeds"] for fam in makers for key in ("robust", "middle_speed")]
-    jobs += [(fam, key, v, c) for c in pcells for key in ("robust", "middle_speed") for fam in makers
-             for v in p3["check_speeds"] if v not in p3["speeds"]]
-    for fam, key, v, c in jobs:
-        label = f"{fam}_{key}"
+    sources = [("", "p3.json")]
+    rerun = docs / "p3" / "sealed_rerun" / "p3.json"
+    if rerun.exists():  # the re-optimisation under the sealed volume, where finished
+        sources.append(("rerun_", "sealed_rerun/p3.json"))
+    jobs = []
+    for prefix, name in sources:
+        rec_p3 = common.read_json(docs / "p3" / name)
+        fams = [f for f in makers if f in rec_p3["designs"]]
+        jobs += [(prefix, name, rec_p3, fam, key, v, c) for c in cells for v in p3["speeds"] for fam in fams
+                 for key in ("robust", "middle_speed")]
+        jobs += [(prefix, name, rec_p3, fam, key, v, c) for c in pcells for key in ("robust", "middle_speed")
+                 for fam in fams for v in p3["check_speeds"] if v not in p3["speeds"]]
+    for prefix, name, rec_p3, fam, key, v, c in jobs:
+        label = f"{prefix}{fam}_{key}"
         run_key = f"V0={v:g}@{c}"
         if rec.done(label, run_key):
             continue
-        x = np.asarray(p3["designs"][fam][key]["x"], float)
-        meta = {"source": f"docs/design/p3/p3.json designs.{fam}.{key}", "x": x.tolist()}
+        x = np.asarray(rec_p3["designs"][fam][key]["x"], float)
+        meta = {"source": f"docs/design/p3/{name} designs.{fam}.{key}", "x": x.tolist()}
         rec.add(label, meta, run_key, evaluate(makers[fam](), x, scene_of(speed=v), c, args.rtol,
                                                profile=(c == 400 and v in (0.1, 0.2))))
 
@@ -343,7 +364,7 @@ def summarise_p1(data: dict) -> dict:
         out["front"][str(c)] = front
         rows = {}
         for label in P1_DESIGNS:
-            if not label.startswith("free_form") or key not in d.get(label, {}).get("runs", {}):
+            if "free_form" not in label or key not in d.get(label, {}).get("runs", {}):
                 continue
             r = d[label]["runs"][key]
             row = {"p_peak_Pa": r["p_peak_Pa"], "sealed_volume_m3": r["sealed_volume_m3"],
@@ -354,7 +375,8 @@ def summarise_p1(data: dict) -> dict:
                             "power_law_over_free_form": ref / r["sealed_volume_m3"]})
             rows[label] = row
         out["free_form"][str(c)] = rows
-    for ff, pl in (("free_form_75k_continued", "power_law_75k"), ("free_form_100k_relative_ftol", "power_law_100k")):
+    for ff, pl in (("free_form_75k_continued", "power_law_75k"), ("free_form_100k_relative_ftol", "power_law_100k"),
+                   ("rerun_free_form_75k", "power_law_75k")):
         rows = {}
         for key, r in sorted(d.get(ff, {}).get("runs", {}).items()):
             q = d.get(pl, {}).get("runs", {}).get(key)
@@ -373,7 +395,7 @@ def summarise_p1(data: dict) -> dict:
         if len(front) < 3:
             continue
         rows = {}
-        for ff in ("free_form_75k_continued", "free_form_100k_relative_ftol"):
+        for ff in ("free_form_75k_continued", "free_form_100k_relative_ftol", "rerun_free_form_75k"):
             r = d.get(ff, {}).get("runs", {}).get(key)
             if r is None:
                 continue
@@ -406,16 +428,17 @@ def summarise_p3(data: dict) -> dict:
                                                            "r_seal_mm", "status")}
                                     for s, r in sorted(runs.items(), key=lambda kv: float(kv[0]))}}
         out[label] = rows
-    ratios = {}
-    for c in ("64", "400", "800"):
-        try:
-            pl = out["power_law_robust"][c]["worst_sealed_design_speeds_m3"]
-            ff = out["free_form_robust"][c]["worst_sealed_design_speeds_m3"]
-        except KeyError:
-            continue
-        if pl and ff:
-            ratios[c] = pl / ff
-    out["robust_power_law_over_free_form_worst"] = ratios
+    for prefix in ("", "rerun_"):
+        ratios = {}
+        for c in ("64", "400", "800"):
+            try:
+                pl = out[f"{prefix}power_law_robust"][c]["worst_sealed_design_speeds_m3"]
+                ff = out[f"{prefix}free_form_robust"][c]["worst_sealed_design_speeds_m3"]
+            except KeyError:
+                continue
+            if pl and ff:
+                ratios[c] = pl / ff
+        out[f"{prefix}robust_power_law_over_free_form_worst"] = ratios
     return out
 
 
