@@ -123,6 +123,12 @@ def evaluate(design, x, base, cells: int, rtol: float, roughness=(), profile: bo
            "r_first_cell_mm": float(np.asarray(run.r)[0]) * L * 1e3,
            "contact_area_exact_m2": float(o.contact_area_exact_physical),
            "contact_area_smooth_m2": float(o.contact_area_physical)}
+    inner = (h[1:-1] < h[:-2]) & (h[1:-1] <= h[2:])
+    idx = np.flatnonzero(inner) + 1
+    if h[0] <= h[1]:
+        idx = np.r_[0, idx]
+    rec["local_minima"] = [{"r_mm": float(np.asarray(run.r)[i]) * L * 1e3, "h_um": float(h[i]) * H * 1e6,
+                            "h_over_h_min": float(h[i] / h.min())} for i in idx[:6]]
     if roughness:
         areas = {}
         for rough in roughness:
@@ -274,7 +280,7 @@ def run_p3(args, out: Path, docs: Path) -> None:
         x = np.asarray(rec_p3["designs"][fam][key]["x"], float)
         meta = {"source": f"docs/design/p3/{name} designs.{fam}.{key}", "x": x.tolist()}
         rec.add(label, meta, run_key, evaluate(makers[fam](), x, scene_of(speed=v), c, args.rtol,
-                                               profile=(c == 400 and v in (0.1, 0.2))))
+                                               profile=(c == 400)))
 
 
 ROUNDTRIP_DESIGN = "free_form_75k_continued"
@@ -464,11 +470,13 @@ def plot(data: dict, part: str, path: Path) -> None:
     d = data["designs"]
     if part == "p1":
         picks = [("power_law_75k", "nominal@400"), ("free_form_75k_continued", "nominal@400"),
-                 ("power_law_100k", "nominal@400"), ("free_form_100k_relative_ftol", "nominal@400")]
+                 ("power_law_100k", "nominal@400"), ("free_form_100k_relative_ftol", "nominal@400"),
+                 ("rerun_free_form_75k", "nominal@400")]
         xmax = 1.2
     elif part == "p3":
         picks = [(f"{f}_robust", "V0=0.2@400") for f in ("power_law", "free_form")]
         picks += [(f"{f}_robust", "V0=0.1@400") for f in ("power_law", "free_form")]
+        picks += [("rerun_free_form_robust", "V0=0.2@400")]
         xmax = 1.6
     else:
         picks = [(f"{f}_{r}um", "nominal@400") for r in ("0.3", "1", "3") for f in ("power_law", "free_form")]
