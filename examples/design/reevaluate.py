@@ -68,7 +68,7 @@ OLD_AREA_EDGE = 0.1  # the logistic edge of the earlier pages' smooth contact ar
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--part", choices=("p1", "p2", "p3", "roundtrip", "p2scan"), required=True,
+    p.add_argument("--part", choices=("p1", "p2", "p3", "roundtrip", "p2scan", "imports"), required=True,
                    help="which demonstration; roundtrip: P1's 75 kPa free-form profile.csv as run by `ehl-jax "
                         "simulate --profile` (its --out folder: --roundtrip-dir) against the design's own run")
     p.add_argument("--roundtrip-dir", default="docs/design/p1/reevaluation/profile_roundtrip",
@@ -210,6 +210,10 @@ def run_p2(args, out: Path, docs: Path) -> None:
         folder = docs / "p2" / f"rough_{rough * 1e6:g}um" / "free_form"
         design, x, _ = load_run(folder)
         designs[f"free_form_{rough * 1e6:g}um"] = (design, x, {"source": str(folder), "roughness_m": rough})
+        rerun = docs / "p2" / "area_rerun" / f"rough_{rough * 1e6:g}um" / "free_form"
+        if (rerun / "best.json").exists():  # re-optimised on the 2 %-edge area, where finished
+            design, x, _ = load_run(rerun)
+            designs[f"rerun_free_form_{rough * 1e6:g}um"] = (design, x, {"source": str(rerun), "roughness_m": rough})
     for c in cells:
         for label, (design, x, meta) in designs.items():
             key = f"nominal@{c}"
@@ -342,6 +346,22 @@ def roundtrip(args, docs: Path) -> dict:
                                       "max_abs_whole_table": float(err_all.max()),
                                       "at_r_m": float(rr6[np.argmax(err_all)]),
                                       "table_samples": int(table.shape[0])}}
+
+
+def import_check(args, docs: Path) -> dict:
+    """Which ehl_jax and optimize this process imports, and two P1 designs re-run at 400 cells
+    against reevaluation.json (run it with PYTHONPATH set to another checkout to compare the two)."""
+    data = common.read_json(docs / "p1" / "reevaluation" / "reevaluation.json")["designs"]
+    out = {"ehl_jax": ehl_jax.__file__, "optimize": optimize.__file__, "rows": []}
+    for label in ("free_form_75k_continued", "power_law_75k"):
+        design, x, _ = load_run(docs / "p1" / P1_DESIGNS[label])
+        rec = evaluate(design, x, scene_of(), 400, args.rtol)
+        ref = data[label]["runs"]["nominal@400"]
+        row = {"design": label, "cells": 400}
+        for k in ("sealed_volume_m3", "p_peak_Pa", "h_min_um", "r_seal_mm"):
+            row[k] = [rec[k], ref[k], (rec[k] - ref[k]) / abs(ref[k])]
+        out["rows"].append(row)
+    return out
 
 
 # --- summaries --------------------------------------------------------------------------------------------
@@ -516,6 +536,11 @@ def main(argv=None) -> int:
     if args.part == "roundtrip":
         record = roundtrip(args, docs)
         common.write_json(docs / "p1" / "reevaluation" / "roundtrip.json", record)
+        print(json.dumps(common.to_jsonable(record), indent=1))
+        return 0
+    if args.part == "imports":
+        record = import_check(args, docs)
+        common.write_json(docs / "p1" / "reevaluation" / "worktree_check.json", record)
         print(json.dumps(common.to_jsonable(record), indent=1))
         return 0
     if args.part == "p2scan":
