@@ -71,6 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--part", choices=("p1", "p2", "p3", "roundtrip", "p2scan", "imports"), required=True,
                    help="which demonstration; roundtrip: P1's 75 kPa free-form profile.csv as run by `ehl-jax "
                         "simulate --profile` (its --out folder: --roundtrip-dir) against the design's own run")
+    p.add_argument("--roundtrip-design", default="free_form_75k_continued",
+                   help="roundtrip: the P1 design (a label of P1_DESIGNS) whose profile.csv the CLI ran")
     p.add_argument("--roundtrip-dir", default="docs/design/p1/reevaluation/profile_roundtrip",
                    help="the `ehl-jax simulate --grid 400 --rtol 1e-7 --atol 1e-7 --profile ...` output folder")
     p.add_argument("--docs", default="docs/design", help="folder of the recorded designs (default docs/design)")
@@ -292,7 +294,7 @@ ROUNDTRIP_KEYS = ("sealed_volume_m3", "old_volume_global_min_m3", "h_min_um", "h
                   "p_max_end_Pa", "neck_tie")
 
 
-def roundtrip(args, docs: Path) -> dict:
+def roundtrip(args, docs: Path, label: str = ROUNDTRIP_DESIGN) -> dict:
     """The CLI's run of the design's profile.csv against the design's own run at 400 cells (from
     p1/reevaluation/reevaluation.json), and two Python runs of the table that split the difference:
     with the table's fitted reference law (the CLI's scales and grid) and with the design's
@@ -312,10 +314,10 @@ def roundtrip(args, docs: Path) -> dict:
                "grid": cli["config"]["grid"], "solver": cli["config"]["solver"]["solver"],
                "rtol": cli["config"]["solver"]["rtol"]}
     p1 = common.read_json(docs / "p1" / "reevaluation" / "reevaluation.json")
-    own = p1["designs"][ROUNDTRIP_DESIGN]["runs"]["nominal@400"]
-    design, x, _ = load_run(docs / "p1" / P1_DESIGNS[ROUNDTRIP_DESIGN])
+    own = p1["designs"][label]["runs"]["nominal@400"]
+    design, x, _ = load_run(docs / "p1" / P1_DESIGNS[label])
     scene = design.scene(x, scene_of())
-    table = np.loadtxt(docs / "p1" / P1_DESIGNS[ROUNDTRIP_DESIGN] / "profile.csv", delimiter=",", skiprows=1)
+    table = np.loadtxt(docs / "p1" / P1_DESIGNS[label] / "profile.csv", delimiter=",", skiprows=1)
     fitted = ehl_jax.TabulatedProfile(table[:, 0], table[:, 1])
     matched = ehl_jax.TabulatedProfile(table[:, 0], table[:, 1], reference_law=tuple(float(v) for v in
                                                                                       scene.profile.reference))
@@ -330,11 +332,10 @@ def roundtrip(args, docs: Path) -> dict:
     err_all = np.abs(np.asarray(fitted.height(rr6)) - np.asarray(scene.profile.height(rr6)))
     keys = ROUNDTRIP_KEYS
     rel = {k: (cli_rec[k] - own[k]) / abs(own[k]) for k in keys if k in cli_rec and not isinstance(own[k], bool)}
-    return {"design": ROUNDTRIP_DESIGN, "profile_csv": f"docs/design/p1/{P1_DESIGNS[ROUNDTRIP_DESIGN]}/profile.csv",
-            "cli_command": "ehl-jax simulate --profile docs/design/p1/free_form_75k_continued/profile.csv --V 0.1 "
+    return {"design": label, "profile_csv": f"docs/design/p1/{P1_DESIGNS[label]}/profile.csv",
+            "cli_command": f"ehl-jax simulate --profile docs/design/p1/{P1_DESIGNS[label]}/profile.csv --V 0.1 "
                            "--mass 0.0008545520318616221 --e-star 1411885.5089205494 --eta 1e-3 --density 1140 "
-                           "--poisson 0.47 --grid 400 --rtol 1e-7 --atol 1e-7 "
-                           "--out docs/design/p1/reevaluation/profile_roundtrip",
+                           f"--poisson 0.47 --grid 400 --rtol 1e-7 --atol 1e-7 --out {args.roundtrip_dir}",
             "cli": cli_rec,
             "design_run_400": {k: own[k] for k in keys + ("p_peak_Pa", "p_peak_smooth_Pa", "stokes")},
             "design_reference_law": list(scene.profile.reference),
@@ -534,8 +535,9 @@ def main(argv=None) -> int:
     warnings.simplefilter("ignore", ehl_jax.FilmValidityWarning)
     docs = Path(args.docs)
     if args.part == "roundtrip":
-        record = roundtrip(args, docs)
-        common.write_json(docs / "p1" / "reevaluation" / "roundtrip.json", record)
+        record = roundtrip(args, docs, args.roundtrip_design)
+        name = "roundtrip.json" if args.roundtrip_design == ROUNDTRIP_DESIGN else f"roundtrip_{args.roundtrip_design}.json"
+        common.write_json(docs / "p1" / "reevaluation" / name, record)
         print(json.dumps(common.to_jsonable(record), indent=1))
         return 0
     if args.part == "imports":
