@@ -4,6 +4,9 @@
     python examples/design/reevaluate.py --part p2
     python examples/design/reevaluate.py --part p3
     python examples/design/reevaluate.py --part p1 --summarise   # tables and plot from the JSON only
+    python examples/design/reevaluate.py --part p2scan [--n-values 1.3,1.35]   # the power law's exact areas over n
+    python examples/design/reevaluate.py --part roundtrip [--roundtrip-design L --roundtrip-dir D]
+    PYTHONPATH=. python examples/design/reevaluate.py --part imports   # this checkout's packages against the JSON
 
 Loads each design from its run folder (config.json and best.json: ``optimize.design.design_from_dict``)
 or from p3.json and p2's power_law_400.json, and simulates it forward (``ehl_jax.simulate``) on
