@@ -49,6 +49,10 @@ INERTIA_LIMITS = (0.02, 0.15, 1.0)
 # phi where a QuasiStaticWarning starts: phi^(6/5) = INERTIA_LIMITS[0]
 PHI_LIMIT = 0.02 ** (5 / 6)
 MIN_CELLS = 16
+# the grid's parts (ehl_jax._discretise): the plateau's share of the cells (an axis part's share
+# is taken out of it), and b, the axis part's extent (units of L; beyond r ~ b it fades like r^-2)
+CONTACT_FRACTION = 0.35
+AXIS_EXTENT = 0.2
 # float64 N x N matrices alive at the peak of one run: the growth of the peak resident memory
 # between N = 3000 and 4500 (docs/validation.md, "Input checks") was 10.2 matrices for
 # simulate (Kvaerno5) and 1.4 more per forward-mode parameter of value_and_grad. They are the
@@ -182,8 +186,6 @@ def check_grid(grid, *, scenes: int = 1, parameters: int = 0) -> None:
     for name, unit in (("rim_radius", "units of L"), ("rim_width", "units of L"), ("outer_gap", "units of H")):
         if getattr(grid, name) is not None:
             check_positive(name, getattr(grid, name), unit)
-    from ._discretise import AXIS_EXTENT, CONTACT_FRACTION  # (_discretise imports this module)
-
     if grid.axis_fraction is not None:
         # the axis part's share comes out of the plateau's
         check_in_range("axis_fraction", grid.axis_fraction, 0.0, CONTACT_FRACTION, closed=(True, False))

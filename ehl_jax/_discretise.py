@@ -6,7 +6,7 @@ import math
 
 import equinox as eqx
 
-from ._checks import check_grid
+from ._checks import AXIS_EXTENT, CONTACT_FRACTION, check_grid
 from ._dynamics import Discretisation
 from ._grid import clustered_grid, uniform_grid
 from ._kernel import elastic_kernel
@@ -67,10 +67,8 @@ def default_rim_width(stokes: float) -> float:
     return min(0.3, max(0.01, 0.05 * (1000.0 / stokes) ** (1.0 / 3.0)))
 
 
-CONTACT_FRACTION = 0.35  # the plateau's share of the cells (the axis part's share is taken out of it)
 AXIS_FRACTION = 0.2  # the axis part's share for the sharpest tips (n <= AXIS_FULL_EXPONENT)
 AXIS_FULL_EXPONENT = 1.5  # at and below it the full axis part; none from n = 2 (the paraboloid) up
-AXIS_EXTENT = 0.2  # b: beyond r ~ b (units of L) the axis part fades like r^-2
 AXIS_CORE = 1e-3  # a at 200 cells and below (units of L); a grows with N above 200
 AXIS_RATIO = 1.55  # the most the axis grading lets neighbouring cells differ (binds below 61 cells only)
 
