@@ -13,9 +13,8 @@ best.json, pareto.json carries
     "smooth": bubble_volume_m3, contact_area_m2, p_peak_pa (what the objective and the
               constraints read)
 
-beside "objective_smooth" (the scaled objective J). An observable the simulator does not
-provide yet (``contact_area_exact``, ``r_seal``, ``h_seal`` arrive with the sealing-neck
-observables) reads NaN, written as null.
+beside "objective_smooth" (the scaled objective J). A value that is not finite (a failed run)
+is written as null.
 
 ``check_informative``: before iterating, the objective must say something at the start: a
 linear contact-area objective far from contact (the threshold below half the start's minimum
@@ -56,13 +55,12 @@ VERIFY_WARN = 0.05  # relative difference of an exact observable, design grid ag
 
 
 class _Read(eqx.Module):
-    """Observables -> one field (NaN where the record has no such field yet)."""
+    """Observables -> one field, as a float64 scalar."""
 
     field: str = eqx.field(static=True)
 
     def __call__(self, out):
-        value = getattr(out, self.field, None)
-        return jnp.asarray(jnp.nan if value is None else value, jnp.float64)
+        return jnp.asarray(getattr(out, self.field), jnp.float64)
 
 
 _FIELDS = tuple(dict.fromkeys([f for f, _ in EXACT_FIELDS.values()] + list(SMOOTH_FIELDS.values())))

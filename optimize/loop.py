@@ -364,6 +364,22 @@ def _config_dict(problem: Problem, opt_name, lr, settings: Settings, extra_setti
     }
 
 
+
+def check_settings(optimizer: str, learning_rate, steps, inner_steps, max_retries, ftol, gtol, ctol) -> float:
+    """Check the loop's settings (``run``, ``robust.run_robust``); returns the learning rate.
+
+    Raises:
+        ValueError: a count below its minimum, a tolerance not positive, an unknown optimizer."""
+    from ehl_jax._checks import check_count, check_positive
+
+    check_count("steps", steps, minimum=0)
+    check_count("max_retries", max_retries, minimum=0)
+    check_count("inner_steps", inner_steps, minimum=1)
+    for name, value in (("gtol", gtol), ("ctol", ctol), ("ftol", ftol)):
+        check_positive(name, value)
+    make_optimizer(optimizer, learning_rate)
+    return DEFAULT_LEARNING_RATE[optimizer] if learning_rate is None else learning_rate
+
 def run(
     design: AbstractDesign,
     objective: Objective,
@@ -417,19 +433,11 @@ def run(
                           hold_radius=hold_radius, learning_rate=learning_rate, steps=steps, inner_steps=inner_steps,
                           ftol=ftol, gtol=gtol, ctol=ctol, max_retries=max_retries, grid=grid, config=config, out=out,
                           plots=plots, log=log, outputs=outputs)
-    from ehl_jax._checks import check_count, check_positive
-
-    check_count("steps", steps, minimum=0)
-    check_count("max_retries", max_retries, minimum=0)
-    check_count("inner_steps", inner_steps, minimum=1)
-    for name, value in (("gtol", gtol), ("ctol", ctol), ("ftol", ftol)):
-        check_positive(name, value)
+    lr = check_settings(optimizer, learning_rate, steps, inner_steps, max_retries, ftol, gtol, ctol)
     log = log or (lambda s: None)
     started = time.perf_counter()
     _, default_config = numerics()
     config = config or default_config
-    make_optimizer(optimizer, learning_rate)
-    lr = DEFAULT_LEARNING_RATE[optimizer] if learning_rate is None else learning_rate
     if out is not None:
         out = check_writable_dir(out, "out")
         if (out / "history.json").exists():

@@ -468,24 +468,17 @@ def run_robust(design, objective, scene, ranges, optimizer: str = "adam", *, con
 
     import jax.numpy as jnp
 
-    from ehl_jax._checks import check_count, check_positive
     from ehl_jax.io import atomic_dir, check_writable_dir
 
     from . import loop
-    from .lagrangian import DEFAULT_LEARNING_RATE, Settings, State, make_optimizer
+    from .lagrangian import Settings, State, make_optimizer
 
     ranges = parse_ranges(ranges)
-    check_count("steps", steps, minimum=0)
-    check_count("max_retries", max_retries, minimum=0)
-    check_count("inner_steps", inner_steps, minimum=1)
-    for name, value in (("gtol", gtol), ("ctol", ctol), ("ftol", ftol)):
-        check_positive(name, value)
+    lr = loop.check_settings(optimizer, learning_rate, steps, inner_steps, max_retries, ftol, gtol, ctol)
     log = log or (lambda s: None)
     started = time.perf_counter()
     default_grid, default_config = loop.numerics()
     grid, config = grid or default_grid, config or default_config
-    make_optimizer(optimizer, learning_rate)
-    lr = DEFAULT_LEARNING_RATE[optimizer] if learning_rate is None else learning_rate
     if out is not None:
         out = check_writable_dir(out, "out")
         if (out / "history.json").exists():
