@@ -1,4 +1,7 @@
-"""Machine and version information written beside every benchmark's numbers."""
+"""Machine and version information written beside every benchmark's numbers.
+
+Every benchmark script imports this module before it computes: it turns on float64 for the
+script's process (``ehl_jax.enable_float64``; the library itself changes nothing on import)."""
 
 from __future__ import annotations
 
@@ -16,6 +19,8 @@ import numpy as np
 import scipy
 
 import ehl_jax
+
+ehl_jax.enable_float64()
 
 
 def git_commit() -> str | None:

@@ -40,6 +40,8 @@ def main(argv) -> dict:
 
     import ehl_jax
     from ehl_jax import io
+
+    ehl_jax.enable_float64()
     from ehl_jax._dynamics import profile_forcing
     from ehl_jax._results import build_bounce, build_result
 

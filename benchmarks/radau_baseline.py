@@ -329,6 +329,7 @@ if __name__ == "__main__":
 
     import ehl_jax
 
+    ehl_jax.enable_float64()
     mdl = ehl_jax.discretise(ehl_jax.GridConfig(n_cells=args.cells), args.n, args.stokes)
     prob = problem_from_ehl_jax(args.n, args.stokes, args.cells, model=mdl)
     print("consistency with ehl_jax:", check_against_ehl_jax(prob, mdl, args.n))

@@ -1,24 +1,12 @@
 """ehl-jax: differentiable soft elastohydrodynamic impact of a tip on a rigid wall.
 
-The public API (docs/api.md). Importing the package turns on float64 in JAX: every
-computation runs in double precision. The model is docs/model.md.
+The public API (docs/api.md). The model is docs/model.md. Importing the package changes
+nothing in the caller's process (no environment variable, thread count, core affinity or JAX
+option); the simulator computes in float64, which a program turns on once with
+``ehl_jax.enable_float64()`` (ehl_jax._precision).
 """
 
-import os
-
-# One OpenBLAS thread unless the user chose otherwise: jaxlib's dense LU runs on the bundled
-# OpenBLAS, whose 2-thread default stalls badly on a loaded 2-core machine. Set
-# OPENBLAS_NUM_THREADS before importing ehl_jax (or numpy/jax) to change it.
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-import sys  # noqa: E402
-from typing import TYPE_CHECKING  # noqa: E402
-
-# float64 in JAX: read by JAX when it is imported (lazily, on the first public name used);
-# set directly when JAX is imported already.
-os.environ["JAX_ENABLE_X64"] = "1"
-if "jax" in sys.modules:
-    sys.modules["jax"].config.update("jax_enable_x64", True)
+from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
 
@@ -77,6 +65,8 @@ __all__ = [
     "ehl_jacobian",
     "elastic_kernel",
     "enable_compilation_cache",
+    "enable_float64",
+    "float64_enabled",
     "EHLJacobian",
     "StructuredChord",
     "limit_cores",
@@ -123,6 +113,8 @@ _LAZY = {
     "scenes": ("", "_scenes"),
     "QuasiStaticWarning": ("_checks", "QuasiStaticWarning"),
     "enable_compilation_cache": ("_cache", "enable_compilation_cache"),
+    "enable_float64": ("_precision", "enable_float64"),
+    "float64_enabled": ("_precision", "float64_enabled"),
     "GridConfig": ("_discretise", "GridConfig"),
     "discretise": ("_discretise", "discretise"),
     "Discretisation": ("_dynamics", "Discretisation"),
@@ -235,6 +227,7 @@ if TYPE_CHECKING:
     from . import _scenes as scenes  # noqa: E402
     from ._checks import QuasiStaticWarning  # noqa: E402
     from ._cache import enable_compilation_cache  # noqa: E402
+    from ._precision import enable_float64, float64_enabled  # noqa: E402
     from ._discretise import GridConfig, discretise  # noqa: E402
     from ._dynamics import Discretisation, Forcing, profile_forcing, vector_field  # noqa: E402
     from ._films import AbstractFilm, CavitatingFilm, GasFilm, IncompressibleFilm, cavitating_film, gas_film  # noqa: E402

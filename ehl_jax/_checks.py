@@ -207,6 +207,9 @@ def _check_save_times(times, t_max: float) -> None:
 
 def check_config(config) -> None:
     """Every field of a SolverConfig; outside jit (the checks read concrete values)."""
+    from ._precision import require_float64
+
+    require_float64("the solver configuration")
     if not isinstance(config.solver, dfx.AbstractSolver):
         raise ValueError(f"solver={config.solver!r}: must be a diffrax solver object, e.g. diffrax.Kvaerno5()")
     if not isinstance(config.adjoint, dfx.AbstractAdjoint):

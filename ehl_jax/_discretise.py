@@ -10,6 +10,7 @@ from ._checks import AXIS_EXTENT, CONTACT_FRACTION, check_grid
 from ._dynamics import Discretisation
 from ._grid import clustered_grid, uniform_grid
 from ._kernel import elastic_kernel
+from ._precision import require_float64
 from ._profiles import AbstractProfile
 
 __all__ = ["GridConfig", "default_axis_fraction", "default_axis_width", "default_rim_width", "discretise",
@@ -139,10 +140,24 @@ def outer_radius(grid_config: GridConfig, n: float) -> float:
 
 
 def discretise(grid_config: GridConfig, shape, stokes: float, scales=None) -> Discretisation:
-    """Grid and elastic kernel for a run at concrete (profile or n, St). Raises ValueError on
-    bad fields or a grid too large for the memory (``check_grid``). The clustering and the outer-gap cut use the profile's reference exponent; a
-    profile defined only up to some radius (a table) ends the domain there (``scales``: the
-    scene's, to put that radius in units of L)."""
+    """Grid and elastic kernel for a run at concrete (profile or n, St).
+
+    The clustering and the outer-gap cut use the profile's reference exponent; a profile defined
+    only up to some radius (a table) ends the domain there.
+
+    Args:
+        grid_config: the grid's fields (``GridConfig``).
+        shape: the tip (an ``AbstractProfile``) or a power-law exponent n.
+        stokes: the Stokes number St (dimensionless).
+        scales: the scene's scales, to put a table's last radius in units of L.
+
+    Returns:
+        The ``Discretisation`` (grid, kernel, forcing).
+
+    Raises:
+        ValueError: bad grid fields or a grid too large for the memory (``check_grid``).
+        RuntimeError: JAX is not in float64 (``ehl_jax.enable_float64``)."""
+    require_float64("discretise")
     limit = None
     if isinstance(shape, AbstractProfile):
         if shape.outer_limit() is not None:

@@ -1,6 +1,7 @@
 """optimize: gradient-based search for contact-maximising tip shapes with ehl_jax.
 
     import optimize, ehl_jax
+    ehl_jax.enable_float64()
     scene = optimize.default_scene(n=4.0)
     history = optimize.run(optimize.PowerLawDesign(vary=("n",), normalise=7.1e-3),
                            optimize.bubble(), scene, "adam", steps=20, out="runs/opt")
@@ -9,7 +10,7 @@ Design spaces (design.py), objectives (objectives.py, minimised), the loop (loop
 command line ``ehl-optimize`` (cli.py).
 """
 
-import ehl_jax  # noqa: F401  (float64, BLAS threads; light: its names load on use)
+import ehl_jax  # noqa: F401  (light: its names load on use; float64 is the caller's, ehl_jax.enable_float64)
 from typing import TYPE_CHECKING
 
 

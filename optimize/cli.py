@@ -529,14 +529,13 @@ def _shape(params: dict) -> str:
 
 
 def _prepare(args) -> None:
-    """Before the first JAX import: the process on --cores cores (EHL_JAX_CORES, else one;
-    ehl_jax._cores) and the persistent compilation cache on unless --no-cache or
-    EHL_JAX_CACHE_DIR=off (ehl_jax._cache.prepare_cli)."""
-    from ehl_jax._cache import prepare_cli
-    from ehl_jax._cores import limit_cores
+    """Before the first JAX import: this process's settings (one BLAS thread, --cores cores or
+    EHL_JAX_CORES or one, float64, the compilation cache unless --no-cache or
+    EHL_JAX_CACHE_DIR=off: ehl_jax.cli._process), said in one line on stderr."""
+    from ehl_jax.cli._process import describe, prepare_process
 
-    limit_cores(getattr(args, "cores", None), name="--cores")
-    prepare_cli(no_cache=args.no_cache)
+    settings = prepare_process(getattr(args, "cores", None), no_cache=args.no_cache)
+    print(describe(settings), file=sys.stderr, flush=True)
 
 
 def main(argv=None) -> int:

@@ -168,6 +168,7 @@ import numpy as np
 import jax, jax.numpy as jnp
 import ehl_jax
 from ehl_jax import _cache
+ehl_jax.enable_float64()
 
 def fresh(k=3):
     return float(jax.jit(lambda x: jnp.sin(x) * k + 1.0)(jnp.float64(0.5)))
@@ -207,6 +208,7 @@ from pathlib import Path
 import equinox as eqx, jax, jax.numpy as jnp, numpy as np
 import ehl_jax
 from ehl_jax import _aot, _cache
+ehl_jax.enable_float64()
 
 folder = ehl_jax.enable_compilation_cache(Path(sys.argv[1]))
 

@@ -40,6 +40,7 @@ CLI_SWEEP = ["sweep", "--n", "2,3", "--stokes", "100,300,1000", "--cells", "32",
 SERIAL = """
 import sys
 import ehl_jax
+ehl_jax.enable_float64()
 from ehl_jax._cache import _errors_in_graph, enable_compilation_cache
 _errors_in_graph()
 enable_compilation_cache(sys.argv[1])

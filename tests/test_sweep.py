@@ -204,6 +204,7 @@ def test_cli_rejects_bad_input(tmp_path, capsys, flags, message):
 
 MULTI_DEVICE = """
 import jax, ehl_jax
+ehl_jax.enable_float64()
 from ehl_jax._sweep import sweep
 assert jax.local_device_count() == 2
 grid = ehl_jax.GridConfig(n_cells=32)

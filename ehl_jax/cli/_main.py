@@ -1178,26 +1178,28 @@ def _cmd_sweep_dask(args, exponents, stokes, grid, config) -> int:
 
 
 def _prepare(args) -> None:
-    """Before the first JAX import of a command: keep the process on --cores cores (or
-    EHL_JAX_CORES, else one; ehl_jax._cores), turn on the persistent compilation cache (unless
-    --no-cache or EHL_JAX_CACHE_DIR=off; ehl_jax._cache.prepare_cli) and record its folder (or
-    None) in ``args.cache_dir``. A Dask sweep's own process only schedules and is left alone (its
+    """Before the first JAX import of a command: this process's settings (``_process``: one
+    BLAS thread, --cores cores or EHL_JAX_CORES or one, float64, the compilation cache unless
+    --no-cache or EHL_JAX_CACHE_DIR=off), said in one line on stderr; the cache folder (or None)
+    in ``args.cache_dir``. A Dask sweep's own process only schedules and is not pinned (its
     workers would inherit its cores); the workers take a count that was given, each on cores of
-    its own (``args.worker_cores``)."""
-    from ehl_jax._cache import prepare_cli
-    from ehl_jax._cores import CORES_ENV, limit_cores, requested_cores
+    their own (``args.worker_cores``)."""
+    from ehl_jax._cores import CORES_ENV, requested_cores
+
+    from ._process import describe, prepare_process
 
     cores = getattr(args, "cores", None)
     count = requested_cores(cores, "--cores")
     batch = getattr(args, "batch", False) or getattr(args, "batch_size", None) is not None
-    if getattr(args, "command", None) == "sweep" and not batch:
+    schedules = getattr(args, "command", None) == "sweep" and not batch
+    if schedules:
         # pinned workers measured faster in one run and slower in another (docs/distributed.md):
         # only when asked for
         asked = cores is not None or (os.environ.get(CORES_ENV) or "").strip() != ""
         args.worker_cores = count if asked else None
-    else:
-        limit_cores(cores, name="--cores")
-    args.cache_dir = prepare_cli(no_cache=getattr(args, "no_cache", False))
+    settings = prepare_process(cores, no_cache=getattr(args, "no_cache", False), pin=not schedules)
+    args.cache_dir = settings.cache_dir
+    print(describe(settings), file=sys.stderr, flush=True)
 
 
 def main(argv=None) -> int:

@@ -58,8 +58,11 @@ class WorkerSetup(distributed.WorkerPlugin):
         self.cores = cores
 
     def setup(self, worker) -> None:
-        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # the worker's own process (as the CLIs)
         from .._cache import _errors_in_graph, enable_compilation_cache
+        from .._precision import enable_float64
+
+        enable_float64()
 
         _errors_in_graph()  # as the command lines: the solve has no host callback, so it is cached
         if self.cache is True:

@@ -3,7 +3,8 @@
 An elastomer hemisphere pad (R = 7.1 mm, E = 1.1 MPa, nu = 0.47, rho = 1140 kg/m^3,
 m = (2/3) pi rho R^3) approaching a rigid flat through water (eta = 1e-3 Pa s) at V0 = 0.1 m/s:
 St = 90 and phi = 0.022 for the parabola, inside the incompressible quasi-static film of
-docs/model.md (sections 2 and 20).
+docs/model.md (sections 2 and 20). Importing it turns on float64 for the script's process
+(``ehl_jax.enable_float64``), as every demonstration needs.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ import ehl_jax
 import optimize
 from optimize.bernstein import BernsteinDesign
 from optimize.design import PowerLawDesign
+
+ehl_jax.enable_float64()
 
 RADIUS = 7.1e-3  # m, the pad's radius and the normalisation radius
 WATER = 1e-3  # Pa s
