@@ -28,10 +28,6 @@ step's end, embedded estimate small because both solutions overshoot alike), whi
 event then took for contact. ``step_guard`` rejects such steps (benchmarks/rosenbrock.py
 measures the tolerance range that is safe with and without it).
 
-``Ros34PW2`` is a W-method (order conditions for any matrix W in place of J) that keeps the
-factors of I - h_f gamma J_f over steps of nearly the same size; measured on the EHL runs it
-does not pay against Rodas4 (docs/benchmarks.md, "A W-method that keeps its LU").
-
 The Jacobian: ``jacobian(t, y, args)`` returning d f / d y as a matrix (for the flattened y),
 e.g. ``ehl_jax._jacobian.ehl_jacobian``; None gives ``jax.jacfwd`` of the vector field.
 """
@@ -42,15 +38,13 @@ from collections.abc import Callable
 from typing import ClassVar, NamedTuple
 
 import diffrax as dfx
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
 import numpy as np
 from jax.flatten_util import ravel_pytree
-from jaxtyping import Array, Float, Int, PyTree
 
-__all__ = ["RosenbrockTableau", "AbstractRosenbrock", "Rodas4", "Rodas5P", "Ros34PW2", "WState"]
+__all__ = ["RosenbrockTableau", "AbstractRosenbrock", "Rodas4", "Rodas5P"]
 
 
 @jax.custom_jvp
@@ -304,86 +298,3 @@ class Rodas5P(AbstractRosenbrock):
 
     tableau: ClassVar[RosenbrockTableau] = _RODAS5P
     method_order: ClassVar[int] = 5
-
-
-class WState(eqx.Module):
-    """State of a W-method between steps: f(t0, y0), the matrix I - h_f gamma J(y_f) factored at
-    the last refactorisation (h_f, y_f: that step's size and start), its LU factors, the steps
-    since then and the factorisations so far (on accepted steps: a rejected step's state is
-    discarded, so a factorisation made on a rejected attempt is not counted)."""
-
-    f0: PyTree
-    matrix: Float[Array, "state state"]
-    lu: Float[Array, "state state"]
-    pivots: Int[Array, " state"]
-    h_factored: Float[Array, ""]
-    age: Int[Array, ""]
-    factorisations: Int[Array, ""]
-
-
-class Ros34PW2(AbstractRosenbrock):
-    """ROS34PW2 of Rang and Angermann (BIT 45, 761, 2005) as a W-method that keeps its LU: order
-    3 with an embedded order-2 estimate, 4 stages, gamma = 0.435866521508459, stiffly accurate,
-    L-stable when W = J. Its order conditions hold for any W, so a step may reuse the factors of
-    I - h_f gamma J_f from an earlier step of size h_f: that matrix is I - h gamma W with
-    W = J_f h_f / h, exact for the method. The Jacobian is rebuilt and refactored only when
-    |h / h_f - 1| > ``reuse_band``, after ``max_reuse`` steps on one factorisation, or after a jump
-    (docs/model.md section 14); ``max_reuse = 0`` refactors every step (a plain Rosenbrock method).
-    With ``drift`` set, the Jacobian J is built every step (O(N^2), cheap beside the LU) and the
-    rule is instead ||M_f - (I - h gamma J)||_F > drift ||h gamma J||_F, M_f the stored matrix:
-    W is kept while it stays near the current J, whether the step size or the state moved.
-    Third-order Hermite dense output. Autonomous fields only keep the W order (the f_t term is
-    exact, not approximated); the EHL field is autonomous."""
-
-    reuse_band: float = 0.25
-    max_reuse: int = eqx.field(static=True, default=8)
-    drift: float | None = eqx.field(static=True, default=None)
-
-    tableau: ClassVar[RosenbrockTableau] = _ROS34PW2
-    method_order: ClassVar[int] = 3
-
-    def init(self, terms, t0, t1, y0, args):
-        del t1
-        f0 = terms.vf(t0, y0, args)
-        size = ravel_pytree(y0)[0].size
-        dtype = ravel_pytree(y0)[0].dtype
-        empty = jnp.zeros((size, size), dtype)
-        # age past max_reuse: the first step factors
-        return WState(f0, empty, empty, jnp.zeros((size,), jnp.int32), jnp.zeros((), dtype),
-                      jnp.asarray(self.max_reuse, jnp.int32), jnp.zeros((), jnp.int32))
-
-    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
-        state = solver_state
-        f0_tree = state.f0
-        if made_jump is not False:
-            f0_tree = jax.lax.cond(made_jump, lambda: terms.vf(t0, y0, args), lambda: state.f0)
-        y0_flat, unravel = ravel_pytree(y0)
-        h = jnp.asarray(t1 - t0, y0_flat.dtype)
-        eye = jnp.eye(y0_flat.size, dtype=y0_flat.dtype)
-        hg = h * self.tableau.gamma
-        if self.drift is None:
-            jac = None
-            ratio = jax.lax.stop_gradient(h / jnp.where(state.h_factored == 0, 1.0, state.h_factored))
-            stale = jnp.abs(ratio - 1.0) > self.reuse_band
-        else:
-            jac = self._jacobian_matrix(terms, t0, y0_flat, unravel, args)
-            current = jax.lax.stop_gradient(hg * jac)
-            mismatch = jnp.sqrt(jnp.sum((jax.lax.stop_gradient(state.matrix) - eye + current) ** 2))
-            stale = mismatch > self.drift * jnp.sqrt(jnp.sum(current**2))
-        stale = stale | (state.age >= self.max_reuse) | (state.h_factored == 0)
-        if made_jump is not False:
-            stale = stale | made_jump
-
-        def refactor():
-            j = self._jacobian_matrix(terms, t0, y0_flat, unravel, args) if jac is None else jac
-            matrix = eye - hg * j
-            lu, pivots = jax.tree_util.tree_map(jax.lax.stop_gradient, jsl.lu_factor(matrix))
-            return matrix, lu, pivots, h, jnp.zeros((), jnp.int32), state.factorisations + 1
-
-        def reuse():
-            return state.matrix, state.lu, state.pivots, state.h_factored, state.age + 1, state.factorisations
-
-        matrix, lu, pivots, h_factored, age, count = jax.lax.cond(stale, refactor, reuse)
-        y1, err, dense_info, f1_tree = self._stages(terms, t0, t1, y0, args, f0_tree, matrix, (lu, pivots))
-        new_state = WState(f1_tree, matrix, lu, pivots, h_factored, age, count)
-        return y1, err, dense_info, new_state, dfx.RESULTS.successful

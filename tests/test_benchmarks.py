@@ -40,7 +40,6 @@ SCRIPTS = {
     "film_choice": "film_choice_quick.json",
     "design_cost": "design_cost.json",
     "step_profile": "step_profile_quick.json",
-    "wmethod": "wmethod_quick.json",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -62,7 +61,7 @@ def _load(name):
 # time budget): in the slow run (pytest -m slow)
 SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "bounce_energy",
         "gradient_solvers", "cost", "executor", "stability", "forward",
-        "cold_start", "neck_resolution", "peak_resolution", "film_models", "chord", "film_choice", "design_cost", "wmethod",
+        "cold_start", "neck_resolution", "peak_resolution", "film_models", "chord", "film_choice", "design_cost",
         "step_profile"}
 
 

@@ -65,7 +65,6 @@ def _variables(second: str = "St") -> dict[str, tuple[np.dtype, object]]:
     return out
 
 
-VARIABLES = _variables()
 _VARIABLES = {second: _variables(second) for second in SECOND_AXES}
 
 

@@ -92,16 +92,6 @@ def front_at(points, pressure):
     return float(np.exp(np.interp(np.log(pressure), np.log(p[order]), np.log(v[order]))))
 
 
-def _pareto_rows(result, cells_label):
-    rows = []
-    for q in result["points"]:
-        ver = q.get("verification") or {}
-        rows.append({"level": q["level"], "bubble_m3": q["objective_physical"], "p_peak_Pa": q["value"],
-                     "status": q["status"], "feasible": q["feasible"], "params": q["params"],
-                     "verified": ver, "cells": cells_label})
-    return rows
-
-
 def comparison(power, free, out: Path) -> dict:
     """Free form against the power-law front at equal peak pressure, at the loop's cells and at
     400 cells (the verification re-runs)."""
