@@ -114,12 +114,14 @@ def test_event_time_on_known_crossing(name):
 @pytest.mark.parametrize("name", sorted(SOLVERS))
 def test_ehl_run_matches_kvaerno5(name, model48):
     """n = 2, St = 1000, N = 48 at the default tolerances: rebound, and the bubble volume within
-    1e-3 (relative) of the default Kvaerno5 run on the same grid."""
-    reference = ehl_jax.simulate_dimensionless(2.0, 1000.0, model=model48)
+    1e-3 (relative) of a Kvaerno5 run (an independent ESDIRK method, ehl_jax.kvaerno5_solver) at
+    the same tolerances on the same grid."""
+    kvaerno = ehl_jax.SolverConfig(solver=ehl_jax.kvaerno5_solver())
+    reference = ehl_jax.simulate_dimensionless(2.0, 1000.0, model=model48, config=kvaerno)
     config = ehl_jax.SolverConfig(solver=SOLVERS[name](jacobian=ehl_jacobian, step_guard=GapGuard()))
     run = ehl_jax.simulate_dimensionless(2.0, 1000.0, model=model48, config=config)
     assert run.status == "rebound" and reference.status == "rebound"
-    assert abs(run.bubble_volume / reference.bubble_volume - 1.0) < 1e-3
+    assert abs(run.bubble_volume / reference.bubble_volume - 1.0) < 1e-3  # measured, Rodas4: -2.8e-5
 
 
 def test_gap_guard_prevents_false_contact(model48):
