@@ -21,6 +21,8 @@ import os
 
 import diffrax as dfx
 
+from ._names import PHI_LIMIT
+
 __all__ = [
     "N_RANGE",
     "PHI_LIMIT",
@@ -46,8 +48,7 @@ N_RANGE = (1.0, 16.0)
 # the solid's neglected inertial stress over its elastic stress, phi^(6/5) (docs/model.md
 # section 21): said below the first, warned up to the second and beyond, refused above the third
 INERTIA_LIMITS = (0.02, 0.15, 1.0)
-# phi where a QuasiStaticWarning starts: phi^(6/5) = INERTIA_LIMITS[0]
-PHI_LIMIT = 0.02 ** (5 / 6)
+# phi where a QuasiStaticWarning starts, phi^(6/5) = INERTIA_LIMITS[0]: PHI_LIMIT (ehl_jax._names)
 MIN_CELLS = 16
 # the grid's parts (ehl_jax._discretise): the plateau's share of the cells (an axis part's share
 # is taken out of it), and b, the axis part's extent (units of L; beyond r ~ b it fades like r^-2)

@@ -31,6 +31,7 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from ._checks import check_finite, check_nonnegative, check_positive
+from ._names import FILM_NAMES, SLIP_MODELS
 from ._types import Cells, Faces, Scalar
 
 __all__ = ["AbstractFilm", "IncompressibleFilm", "GasFilm", "CavitatingFilm", "SLIP_MODELS", "FILM_NAMES",
@@ -39,8 +40,6 @@ __all__ = ["AbstractFilm", "IncompressibleFilm", "GasFilm", "CavitatingFilm", "S
 
 AMBIENT_PRESSURE = 101325.0  # Pa
 
-SLIP_MODELS = ("none", "first-order")
-FILM_NAMES = ("incompressible", "gas", "cavitating")
 # default width delta of the cavitating film's smooth density drop, in P
 CAVITATION_WIDTH = 0.01
 # the sech density is evaluated for s <= this (rho >= 4e-22): beyond, rho and its slope are frozen

@@ -30,8 +30,9 @@ from . import _aot
 from ._bounce import BounceStop, bounce_observables, bounce_trajectory, traced_stop
 from ._checks import check_config, check_grid, check_positive
 from ._discretise import GridConfig, discretise
-from ._films import checked_film
 from ._dynamics import Discretisation, profile_forcing
+from ._films import checked_film
+from ._names import DIMENSIONLESS_FIELDS, SCENE_FIELDS
 from ._observables import DEFAULT_CONTACT_THRESHOLD, Observables, observe
 from ._profiles import AbstractProfile, PowerLaw, as_profile
 from ._scales import Scene, scales
@@ -45,8 +46,6 @@ __all__ = ["DimensionlessScene", "GradientResult", "OBJECTIVES", "BOUNCE_OBJECTI
            "value_and_grad", "value_and_grad_many", "value_and_grad_dimensionless", "gradient_config", "objective_function", "parameter_path",
            "objective_value", "contact_threshold_of", "ProfileSensitivity", "profile_sensitivity"]
 
-SCENE_FIELDS = ("n", "k", "approach_speed", "mass", "e_star", "viscosity")
-DIMENSIONLESS_FIELDS = ("n", "stokes")
 
 # Objective names and the observables they read: the design objectives are the smooth ones.
 OBJECTIVES: dict[str, str] = {

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import math
 
+from ._names import SCENE_DEFAULTS
 from ._profiles import normalised_k
 from ._scales import Scene
 
 __all__ = ["DEFAULTS", "default_scene", "soft_scene", "normalised_k"]
 
-
-DEFAULTS = dict(radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscosity=1.81e-5, approach_speed=0.05)
+DEFAULTS = SCENE_DEFAULTS  # ehl_jax._names
 
 
 def default_scene(n: float = 2.0, radius: float = DEFAULTS["radius"], young: float = DEFAULTS["young"],

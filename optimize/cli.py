@@ -39,21 +39,22 @@ from pathlib import Path
 
 __all__ = ["main", "build_parser"]
 
-# Literal copies of optimize.objectives.OBJECTIVE_NAMES, optimize.loop.OPTIMIZER_NAMES,
-# optimize.loop.AD_MODES and REVERSE_FROM, ehl_jax.scenes.DEFAULTS and ehl_jax._films.FLUIDS (tests
-# check that they are equal), so that the parser imports no JAX.
-OBJECTIVE_NAMES = ("bubble", "contact", "log-contact", "combined")
-FLUID_NAMES = ("air", "water", "glycerol", "silicone-oil")
-AD_MODES = ("auto", "forward", "reverse")
-REVERSE_FROM = 8
-OPTIMIZER_NAMES = ("adam", "lbfgs")
-DEFAULTS = dict(radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscosity=1.81e-5, approach_speed=0.05)
+# the names and defaults shared with the library (standard library modules: the parser imports no JAX)
+from ehl_jax._names import FLUID_NAMES  # noqa: E402
+from ehl_jax._names import SCENE_DEFAULTS as DEFAULTS  # noqa: E402
+
+from optimize._names import (  # noqa: E402
+    AD_MODES,
+    CROSS_CHECKS,
+    DEFAULT_ACCURACY,
+    FAMILIES,
+    HOLDS,
+    OBJECTIVE_NAMES,
+    OPTIMIZER_NAMES,
+    REVERSE_FROM,
+)
 
 DEFAULT_OUT = "runs/optimize"
-DEFAULT_ACCURACY = 0.02  # optimize.loop.DEFAULT_ACCURACY
-FAMILIES = ("power-law", "two-power")
-HOLDS = ("point", "footprint", "volume")  # optimize.problem.HOLDS
-CROSS_CHECKS = ("slsqp",)  # optimize.crosscheck.CROSS_CHECKS
 
 
 class _UsageError(Exception):

@@ -22,11 +22,11 @@ import math
 
 import numpy as np
 
+from ._names import CROSS_CHECKS
 from .lagrangian import Point, kkt, violation
 
 __all__ = ["slsqp", "compare", "CROSS_CHECKS"]
 
-CROSS_CHECKS = ("slsqp",)
 
 
 class _Failed(Exception):

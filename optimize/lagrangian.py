@@ -73,10 +73,11 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from ._names import OPTIMIZER_NAMES
+
 __all__ = ["Point", "Settings", "State", "solve", "make_optimizer", "augmented", "kkt", "project",
            "OPTIMIZER_NAMES", "DEFAULT_LEARNING_RATE"]
 
-OPTIMIZER_NAMES = ("adam", "lbfgs")
 DEFAULT_LEARNING_RATE = {"adam": 0.1, "lbfgs": 0.5}
 ARMIJO = 1e-4
 MU_GROWTH = 10.0

@@ -48,12 +48,32 @@ import jax.numpy as jnp
 import numpy as np
 
 import ehl_jax
-from ehl_jax.io import config_from_settings, config_to_settings, grid_from_dict, grid_to_dict, scene_from_settings
-from ehl_jax.io import atomic_dir, check_writable_dir, scene_to_settings, versions
+from ehl_jax.io import (
+    atomic_dir,
+    check_writable_dir,
+    config_from_settings,
+    config_to_settings,
+    grid_from_dict,
+    grid_to_dict,
+    scene_from_settings,
+    scene_to_settings,
+    versions,
+)
 from ehl_jax.io import jsonable as _jsonable
 
+from ._names import AD_MODES, DEFAULT_ACCURACY, REVERSE_FROM
 from .design import AbstractDesign, design_from_dict
-from .lagrangian import DEFAULT_LEARNING_RATE, OPTIMIZER_NAMES, Point, Settings, State, _weights, kkt, make_optimizer, solve
+from .lagrangian import (
+    DEFAULT_LEARNING_RATE,
+    OPTIMIZER_NAMES,
+    Point,
+    Settings,
+    State,
+    _weights,
+    kkt,
+    make_optimizer,
+    solve,
+)
 from .objectives import Objective
 from .problem import HOLDS, Constraint, Problem
 
@@ -95,10 +115,6 @@ class History:
         return self.stop_reason.startswith("infeasible")
 
 
-AD_MODES = ("auto", "forward", "reverse")
-REVERSE_FROM = 8  # design parameters from which "auto" takes reverse mode (benchmarks/design_cost.py)
-
-
 def numerics(n_cells: int = 100, clustered: bool = True, rtol: float | None = None, atol: float | None = None,
              mode: str = "forward", parameters: int | None = None):
     """(GridConfig, SolverConfig) of the loop; modest default grid (100 cells).
@@ -119,9 +135,6 @@ def numerics(n_cells: int = 100, clustered: bool = True, rtol: float | None = No
     adjoint = diffrax.ForwardMode() if mode == "forward" else diffrax.RecursiveCheckpointAdjoint()
     config = ehl_jax.SolverConfig(adjoint=adjoint, **tol)
     return ehl_jax.GridConfig(n_cells=n_cells, clustered=clustered), config
-
-
-DEFAULT_ACCURACY = 0.02  # the relative accuracy of the bubble volume the default design grid is chosen for
 
 
 def design_grid(scene, accuracy: float = DEFAULT_ACCURACY) -> dict:
@@ -362,7 +375,6 @@ def _config_dict(problem: Problem, opt_name, lr, settings: Settings, extra_setti
                      "inner_steps": settings.inner_steps, "mu0": settings.mu0, **extra_settings},
         "versions": versions(),
     }
-
 
 
 def check_settings(optimizer: str, learning_rate, steps, inner_steps, max_retries, ftol, gtol, ctol) -> float:

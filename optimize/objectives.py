@@ -37,9 +37,10 @@ import numpy as np
 
 import ehl_jax
 
+from ._names import OBJECTIVE_NAMES
+
 __all__ = ["Objective", "Evaluation", "bubble", "contact", "log_contact", "combined", "from_name", "OBJECTIVE_NAMES"]
 
-OBJECTIVE_NAMES = ("bubble", "contact", "log-contact", "combined")
 
 
 class _LogArea(eqx.Module):

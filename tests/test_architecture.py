@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Layer of each module (lower numbers below); a module may import its own layer or lower ones.
 LAYERS = {
-    0: ("ehl_jax._types", "ehl_jax._status", "ehl_jax._checks", "ehl_jax._precision", "ehl_jax._cache", "ehl_jax._cores"),
+    0: ("ehl_jax._names", "ehl_jax._types", "ehl_jax._status", "ehl_jax._checks", "ehl_jax._precision", "ehl_jax._cache", "ehl_jax._cores"),
     1: ("ehl_jax._aot", "ehl_jax._chord", "ehl_jax._bracketed", "ehl_jax._rosenbrock", "ehl_jax._grid", "ehl_jax._kernel", "ehl_jax._reynolds", "ehl_jax._dry_contact", "ehl_jax._profiles", "ehl_jax._films"),
     2: ("ehl_jax._scales", "ehl_jax._scenes", "ehl_jax._dynamics", "ehl_jax._discretise", "ehl_jax._jacobian"),
     3: ("ehl_jax._solve", "ehl_jax._smooth", "ehl_jax._observables", "ehl_jax._model_choice"),

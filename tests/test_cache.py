@@ -289,27 +289,6 @@ def test_cache_folder_from_environment(monkeypatch, tmp_path):
 # ---- fast start: the parsers need no JAX
 
 
-def test_cli_literals_equal_the_library():
-    from ehl_jax._checks import PHI_LIMIT
-    from ehl_jax._gradients import DIMENSIONLESS_FIELDS, OBJECTIVES, SCENE_FIELDS
-    from ehl_jax._scenes import DEFAULTS
-    from ehl_jax._simulate import SOLVER_NAMES
-    from ehl_jax.cli import _main
-    from optimize import cli as optimize_cli
-    from optimize.loop import AD_MODES, OPTIMIZER_NAMES, REVERSE_FROM
-    from optimize.objectives import OBJECTIVE_NAMES
-
-    assert _main.SOLVER_NAMES == tuple(SOLVER_NAMES)
-    assert _main.OBJECTIVES == tuple(OBJECTIVES)
-    assert _main.SCENE_FIELDS == tuple(SCENE_FIELDS)
-    assert _main.DIMENSIONLESS_FIELDS == tuple(DIMENSIONLESS_FIELDS)
-    assert _main.PHI_LIMIT == PHI_LIMIT
-    assert optimize_cli.OBJECTIVE_NAMES == tuple(OBJECTIVE_NAMES)
-    assert optimize_cli.OPTIMIZER_NAMES == tuple(OPTIMIZER_NAMES)
-    assert optimize_cli.AD_MODES == AD_MODES and optimize_cli.REVERSE_FROM == REVERSE_FROM
-    assert optimize_cli.DEFAULTS == DEFAULTS
-
-
 _LOAD_ALONE = """
 import importlib.util, sys
 for name, path in (("cli_main", {main!r}), ("optimize_cli", {opt!r})):

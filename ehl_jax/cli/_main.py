@@ -24,8 +24,8 @@ written whole or not at all (ehl_jax.io.atomic_dir).
 """
 
 # Nothing here imports JAX at module level: building the parser (and so --help, --version and
-# usage errors) stays fast. The command functions import ehl_jax (which pins BLAS to one thread,
-# see ehl_jax/__init__.py) after _prepare() has turned on the persistent compilation cache.
+# usage errors) stays fast. The command functions import the library after _prepare() has set up
+# the process (ehl_jax/cli/_process.py: BLAS thread, cores, float64, compilation cache).
 import argparse
 import math
 import os
@@ -36,42 +36,17 @@ from pathlib import Path
 
 __all__ = ["main", "build_parser", "run", "exit_now"]
 
-# Literal copies of the library's names, so that the parser needs no JAX import; a test checks
-# that they equal ehl_jax._simulate.SOLVER_NAMES, ehl_jax._gradients.OBJECTIVES, SCENE_FIELDS,
-# DIMENSIONLESS_FIELDS and ehl_jax._checks.PHI_LIMIT.
-SOLVER_NAMES = ("kvaerno5", "kvaerno3", "implicit_euler", "rodas4", "rodas5p")
-OBJECTIVES = (
-    "bubble_volume",
-    "bubble_volume_exact",
-    "bubble_volume_physical",
-    "bubble_volume_physical_exact",
-    "contact_area",
-    "contact_area_physical",
-    "contact_area_exact",
-    "contact_area_exact_physical",
-    "dimple_depth",
-    "h_min",
-    "t_end",
-    "u_center",
-    "p_peak",
-    "p_peak_exact",
-    "p_peak_physical",
-    "footprint_radius",
-    "footprint_radius_physical",
-    "tip_volume",
-    "tip_volume_physical",
-    "restitution",
-    "contact_time",
-    "peak_velocity",
-    "min_pressure",
+# the names shared with the library (ehl_jax._names: standard library only, so the parser imports no JAX)
+from ehl_jax._names import (  # noqa: E402
+    DIMENSIONLESS_FIELDS,
+    FILM_NAMES,
+    FLUID_NAMES,
+    PHI_LIMIT,
+    SCENE_FIELDS,
+    SLIP_MODELS,
+    SOLVER_NAMES,
 )
-SCENE_FIELDS = ("n", "k", "approach_speed", "mass", "e_star", "viscosity")
-# ehl_jax._films.FLUIDS, FILM_NAMES and SLIP_MODELS
-FLUID_NAMES = ("air", "water", "glycerol", "silicone-oil")
-FILM_NAMES = ("incompressible", "gas", "cavitating")
-SLIP_MODELS = ("none", "first-order")
-DIMENSIONLESS_FIELDS = ("n", "stokes")
-PHI_LIMIT = 0.02 ** (5 / 6)  # phi^(6/5) = 0.02
+from ehl_jax._names import OBJECTIVE_NAMES as OBJECTIVES  # noqa: E402
 
 DEFAULT_STOKES = 1000.0
 DEFAULT_GRID = 200

@@ -1,0 +1,54 @@
+"""The names and defaults that the library and the command lines share (standard library only).
+
+One definition each: the library's modules read them from here, and so do the parsers of
+``ehl-jax`` and ``ehl-optimize``, which must build (``--help``, usage errors) without importing
+JAX. The library's own tables (the solver factories of ``_simulate``, the objectives of
+``_gradients``, the fluids of ``_films``) are keyed by these names; tests/test_names.py checks
+that every table has exactly these keys.
+"""
+
+from __future__ import annotations
+
+__all__ = ["DIMENSIONLESS_FIELDS", "FILM_NAMES", "FLUID_NAMES", "OBJECTIVE_NAMES", "PHI_LIMIT", "SCENE_DEFAULTS",
+           "SCENE_FIELDS", "SLIP_MODELS", "SOLVER_NAMES"]
+
+# the solvers that a run may name (ehl_jax._simulate.solver_from_name); rodas4 is the default
+SOLVER_NAMES = ("kvaerno5", "kvaerno3", "implicit_euler", "rodas4", "rodas5p")
+# the end-state quantities that the gradients and the design loop may name (ehl_jax._gradients.OBJECTIVES)
+OBJECTIVE_NAMES = (
+    "bubble_volume",
+    "bubble_volume_exact",
+    "bubble_volume_physical",
+    "bubble_volume_physical_exact",
+    "contact_area",
+    "contact_area_physical",
+    "contact_area_exact",
+    "contact_area_exact_physical",
+    "dimple_depth",
+    "h_min",
+    "t_end",
+    "u_center",
+    "p_peak",
+    "p_peak_exact",
+    "p_peak_physical",
+    "footprint_radius",
+    "footprint_radius_physical",
+    "tip_volume",
+    "tip_volume_physical",
+    "restitution",
+    "contact_time",
+    "peak_velocity",
+    "min_pressure",
+)
+# the Scene fields a gradient may be taken with respect to, physical and dimensionless
+SCENE_FIELDS = ("n", "k", "approach_speed", "mass", "e_star", "viscosity")
+DIMENSIONLESS_FIELDS = ("n", "stokes")
+# the fluids of ehl_jax._films.FLUIDS, the film models and the slip models
+FLUID_NAMES = ("air", "water", "glycerol", "silicone-oil")
+FILM_NAMES = ("incompressible", "gas", "cavitating")
+SLIP_MODELS = ("none", "first-order")
+# the quasi-static film's limit: an inertial stress phi^(6/5) of 0.02 (docs/model.md section 21)
+PHI_LIMIT = 0.02 ** (5 / 6)
+# the elastomer hemisphere of ehl_jax.scenes.default_scene (SI units)
+SCENE_DEFAULTS = dict(radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscosity=1.81e-5,
+                      approach_speed=0.05)
