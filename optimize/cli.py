@@ -40,6 +40,7 @@ from pathlib import Path
 __all__ = ["main", "build_parser"]
 
 # the names and defaults shared with the library (standard library modules: the parser imports no JAX)
+from ehl_jax.cli._common import Parser, UsageError, add_process_flags, add_tolerance_flags, exit_now  # noqa: E402
 from ehl_jax._names import FLUID_NAMES  # noqa: E402
 from ehl_jax._names import SCENE_DEFAULTS as DEFAULTS  # noqa: E402
 
@@ -55,21 +56,6 @@ from optimize._names import (  # noqa: E402
 )
 
 DEFAULT_OUT = "runs/optimize"
-
-
-class _UsageError(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        raise _UsageError(message)
-
-    def _get_values(self, action, arg_strings):
-        # "--flag=--": argparse drops the "--" and hands the flag's type an empty list
-        if action.nargs is None and action.option_strings and not [a for a in arg_strings if a != "--"]:
-            self.error(f"argument {'/'.join(action.option_strings)}: expected one value, got '--'")
-        return super()._get_values(action, arg_strings)
 
 
 def _add_robust_arguments(group) -> None:
@@ -90,7 +76,7 @@ def _add_robust_arguments(group) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="ehl-optimize", description="Gradient-based search for contact-maximising tip shapes (ehl_jax).")
+    p = Parser(prog="ehl-optimize", description="Gradient-based search for contact-maximising tip shapes (ehl_jax).")
     p.add_argument("--config", metavar="FILE", help="JSON or TOML file with the same fields as the flags")
     p.add_argument("--objective", choices=OBJECTIVE_NAMES, default="bubble",
                    help="bubble: minimise the bubble volume; contact: maximise the contact area (log-contact: as -ln A); combined: "
@@ -159,12 +145,10 @@ def build_parser() -> argparse.ArgumentParser:
     loop.add_argument("--accuracy", type=float, default=DEFAULT_ACCURACY, metavar="A",
                       help=f"relative accuracy of the bubble volume the design grid is chosen for "
                            f"(default {DEFAULT_ACCURACY:g}; --grid overrides)")
-    loop.add_argument("--uniform", action="store_true", help="uniform grid (default clustered)")
-    loop.add_argument("--rtol", type=float, default=None, help="solver rtol (default 1e-6)")
+    add_tolerance_flags(loop)
     loop.add_argument("--ad-mode", choices=AD_MODES, default="auto",
                       help=f"AD mode of the gradients: forward, reverse, or auto (default: reverse from {REVERSE_FROM} "
                            "design parameters on, the cheaper there: benchmarks/design_cost.py)")
-    loop.add_argument("--atol", type=float, default=None, help="solver atol (default 1e-6)")
     loop.add_argument("--no-plots", action="store_true", help="skip the figures (convergence, profiles, sensitivity)")
     post = p.add_argument_group("outputs of a finished run")
     post.add_argument("--cross-check", choices=CROSS_CHECKS, default=None,
@@ -188,12 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robust_arguments(p.add_argument_group("robust design and the robustness check"))
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"run folder (default {DEFAULT_OUT})")
     p.add_argument("--resume", action="store_true", help="continue the run in --out for --steps more iterations")
-    p.add_argument("--no-cache", action="store_true",
-                   help="do not read or write the persistent compilation cache (as EHL_JAX_CACHE_DIR=off; "
-                        "default: the folder EHL_JAX_CACHE_DIR or ~/.cache/ehl-jax/jax-<versions>)")
-    p.add_argument("--cores", default=None, metavar="N",
-                   help="CPU cores of this process: a count or 'all' (default: EHL_JAX_CORES, else 1: one core ran "
-                        "the solves faster on a shared machine)")
+    add_process_flags(p)
     return p
 
 
@@ -532,11 +511,12 @@ def _shape(params: dict) -> str:
 def _prepare(args) -> None:
     """Before the first JAX import: this process's settings (one BLAS thread, --cores cores or
     EHL_JAX_CORES or one, float64, the compilation cache unless --no-cache or
-    EHL_JAX_CACHE_DIR=off: ehl_jax.cli._process), said in one line on stderr."""
+    EHL_JAX_CACHE_DIR=off: ehl_jax.cli._process), in ``args.process`` (printed with the run's
+    first line, after the inputs were checked)."""
     from ehl_jax.cli._process import describe, prepare_process
 
     settings = prepare_process(getattr(args, "cores", None), no_cache=args.no_cache)
-    print(describe(settings), file=sys.stderr, flush=True)
+    args.process = describe(settings)
 
 
 def main(argv=None) -> int:
@@ -545,8 +525,8 @@ def main(argv=None) -> int:
         from .robust import check_arguments
 
         robust = check_arguments(args)
-    except _UsageError as exc:
-        build_parser().print_usage(sys.stderr)
+    except UsageError as exc:
+        exc.parser.print_usage(sys.stderr)
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except SystemExit as exc:  # --help
@@ -570,6 +550,8 @@ def main(argv=None) -> int:
             if args.resume:
                 from ehl_jax._checks import check_count
 
+                print(args.process)
+
                 history = resume(args.out, steps=check_count("--steps", args.steps, minimum=0),
                                  plots=not args.no_plots, outputs=outputs)
             else:
@@ -584,6 +566,7 @@ def main(argv=None) -> int:
                     print(f"family: two-power through the normalisation point, n1 >= {design.n_min:g}; "
                           f"start {_shape({k: float(v) for k, v in start.items()})}")
                 names = design.names if len(design.names) <= 4 else (f"{design.names[0]}..{design.names[-1]}",)
+                print(args.process)
                 print(f"objective: {objective.name} (minimised); vary {', '.join(names)}; hold {args.hold}; "
                       f"constraints: {', '.join(c.label for c in constraints) or 'none'}; "
                       f"{args.optimizer}, {args.steps} steps; {grid_line(args.grid_choice)}; out {args.out}")
@@ -680,8 +663,6 @@ def _num(value) -> str:
 
 def run() -> None:
     """The ``ehl-optimize`` script: ``main()``, then exit without the interpreter's teardown."""
-    from ehl_jax.cli._main import exit_now
-
     exit_now(main())
 
 

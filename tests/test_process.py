@@ -62,7 +62,16 @@ def test_cli_says_how_it_set_up_its_process(tmp_path):
     out = subprocess.run([sys.executable, "-m", "ehl_jax.cli", "simulate", "--n", "2", "--grid", "32",
                           "--out", str(tmp_path / "r")], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    line = [s for s in out.stderr.splitlines() if s.startswith("process:")]
+    line = [s for s in out.stderr.splitlines() if s.startswith("process:")]  # said once the command ran
     assert len(line) == 1, out.stderr
     assert "1 of" in line[0] and "OPENBLAS_NUM_THREADS=1" in line[0] and "float64" in line[0], line
     assert json.loads((tmp_path / "r" / "result.json").read_text())["status"] in ("rebound", "contact")
+
+
+def test_cli_input_error_is_one_line_without_the_process_line(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), EHL_JAX_CACHE_DIR="off")
+    out = subprocess.run([sys.executable, "-m", "ehl_jax.cli", "simulate", "--n", "0.5", "--out", str(tmp_path / "r")],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2 and out.stderr.strip().splitlines() == [
+        line for line in out.stderr.strip().splitlines() if line.startswith("error:")], out.stderr
+    assert not (tmp_path / "r").exists()

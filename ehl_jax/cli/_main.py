@@ -48,6 +48,17 @@ from ehl_jax._names import (  # noqa: E402
 )
 from ehl_jax._names import OBJECTIVE_NAMES as OBJECTIVES  # noqa: E402
 
+from ._common import (  # noqa: E402
+    CACHE_HELP,
+    CORES_HELP,
+    Parser,
+    UsageError,
+    add_process_flags,
+    add_tolerance_flags,
+    exit_now,
+    usage_error,
+)
+
 DEFAULT_STOKES = 1000.0
 DEFAULT_GRID = 200
 DEFAULT_OUT = "runs/simulate"
@@ -95,25 +106,6 @@ def _version() -> str:
         return ehl_jax.__version__
 
 
-class _UsageError(Exception):
-    def __init__(self, parser: argparse.ArgumentParser, message: str):
-        super().__init__(message)
-        self.parser = parser
-
-
-class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors reach main() (which returns 2) instead of exiting."""
-
-    def error(self, message):
-        raise _UsageError(self, message)
-
-    def _get_values(self, action, arg_strings):
-        # "--flag=--": argparse drops the "--" and hands the flag's type an empty list
-        if action.nargs is None and action.option_strings and not [a for a in arg_strings if a != "--"]:
-            self.error(f"argument {'/'.join(action.option_strings)}: expected one value, got '--'")
-        return super()._get_values(action, arg_strings)
-
-
 def _add_point(p) -> None:
     """--n, --stokes and the physical flags, shared by simulate and gradient."""
     p.add_argument(
@@ -139,13 +131,11 @@ def _add_numerics(p):
     """--grid, --uniform, --solver, --rtol, --atol; returns the group for more options."""
     num = p.add_argument_group("numerics")
     num.add_argument("--grid", type=int, default=None, metavar="N", help=f"number of cells (default {DEFAULT_GRID})")
-    num.add_argument("--uniform", action="store_true", help="uniform grid (default: clustered at the rim)")
     num.add_argument(
         "--solver", default="rodas4", choices=tuple(SOLVER_NAMES),
         help="solver (default rodas4, safe at rtol <= 1e-6; kvaerno5 is safe from 1e-4)"
     )
-    num.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-6)")
-    num.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-6)")
+    add_tolerance_flags(num)
     return num
 
 
@@ -281,7 +271,7 @@ def _cmd_bounce(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="ehl-jax", description="Soft elastohydrodynamic impact simulator (JAX/diffrax).")
+    parser = Parser(prog="ehl-jax", description="Soft elastohydrodynamic impact simulator (JAX/diffrax).")
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     _add_simulate(sub)
@@ -293,23 +283,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-CACHE_HELP = (
-    "compilation cache: compiled programs are kept in a folder (EHL_JAX_CACHE_DIR, default "
-    "$XDG_CACHE_HOME or ~/.cache /ehl-jax/jax-<versions>; EHL_JAX_CACHE_DIR=off turns it off), so a "
-    "later run skips the XLA compile"
-)
-
-
-CORES_HELP = ("CPU cores of this process: a count or 'all' (default: EHL_JAX_CORES, else 1: one core ran the "
-              "solves faster on a shared machine, docs/benchmarks.md); a Dask sweep's workers take it each "
-              "only when it is given, and its scheduling process is left alone")
-
-
 def _add_cache_flag(p) -> None:
-    """The process flags of a computing command: --no-cache and --cores."""
-    p.add_argument("--no-cache", action="store_true",
-                   help="do not read or write the persistent compilation cache (as EHL_JAX_CACHE_DIR=off)")
-    p.add_argument("--cores", default=None, metavar="N", help=CORES_HELP)
+    add_process_flags(p)
 
 
 WARMUP_TARGETS = ("simulate", "gradient", "bounce", "optimize")
@@ -1155,8 +1130,8 @@ def _cmd_sweep_dask(args, exponents, stokes, grid, config) -> int:
 def _prepare(args) -> None:
     """Before the first JAX import of a command: this process's settings (``_process``: one
     BLAS thread, --cores cores or EHL_JAX_CORES or one, float64, the compilation cache unless
-    --no-cache or EHL_JAX_CACHE_DIR=off), said in one line on stderr; the cache folder (or None)
-    in ``args.cache_dir``. A Dask sweep's own process only schedules and is not pinned (its
+    --no-cache or EHL_JAX_CACHE_DIR=off), in ``args.process`` (said on stderr once the command
+    ran, not before an input error); the cache folder (or None) in ``args.cache_dir``. A Dask sweep's own process only schedules and is not pinned (its
     workers would inherit its cores); the workers take a count that was given, each on cores of
     their own (``args.worker_cores``)."""
     from ehl_jax._cores import CORES_ENV, requested_cores
@@ -1174,7 +1149,7 @@ def _prepare(args) -> None:
         args.worker_cores = count if asked else None
     settings = prepare_process(cores, no_cache=getattr(args, "no_cache", False), pin=not schedules)
     args.cache_dir = settings.cache_dir
-    print(describe(settings), file=sys.stderr, flush=True)
+    args.process = describe(settings)
 
 
 def main(argv=None) -> int:
@@ -1182,40 +1157,21 @@ def main(argv=None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-    except _UsageError as exc:
-        exc.parser.print_usage(sys.stderr)
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    except UsageError as exc:
+        return usage_error(exc)
     except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else 0
     try:
         _prepare(args)
-        return args.func(args)
+        code = args.func(args)
+        print(args.process, file=sys.stderr)
+        return code
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # the output could not be written (disk full, permissions changed)
         print(f"error: {exc}", file=sys.stderr)
         return 2
-
-
-def exit_now(code: int) -> None:
-    """End the process with ``code`` after flushing stdout, stderr and logging, skipping the
-    interpreter's teardown (finalising JAX's and every module's objects: 0.3-0.5 s measured on
-    a loaded core, a sixth of a warm run). Every output was written and closed before; when a
-    non-daemon thread is still running the ordinary exit waits for it instead."""
-    try:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        if "logging" in sys.modules:
-            sys.modules["logging"].shutdown()
-    except (OSError, ValueError):
-        sys.exit(code)
-    import threading
-
-    if any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread()):
-        sys.exit(code)
-    os._exit(code)
 
 
 def run() -> None:

@@ -1,0 +1,93 @@
+"""The pieces that ``ehl-jax`` and ``ehl-optimize`` share (standard library only: building a
+parser, ``--help`` and usage errors import no JAX).
+
+- ``Parser`` and ``UsageError``: argparse whose errors reach ``main`` (which prints the usage and
+  one ``error:`` line and returns 2) instead of exiting, and which refuses ``--flag=--``;
+- the flag groups: ``add_tolerance_flags`` (--uniform, --rtol, --atol, the same defaults in both
+  commands) and ``add_process_flags`` (--no-cache, --cores);
+- ``exit_now``: the scripts' exit without the interpreter's teardown.
+The process set-up the flags ask for is ``ehl_jax.cli._process``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+__all__ = ["CACHE_HELP", "CORES_HELP", "Parser", "UsageError", "add_process_flags", "add_tolerance_flags",
+           "exit_now", "usage_error"]
+
+CACHE_HELP = (
+    "compilation cache: compiled programs are kept in a folder (EHL_JAX_CACHE_DIR, default "
+    "$XDG_CACHE_HOME or ~/.cache /ehl-jax/jax-<versions>; EHL_JAX_CACHE_DIR=off turns it off), so a "
+    "later run skips the XLA compile"
+)
+CORES_HELP = ("CPU cores of this process: a count or 'all' (default: EHL_JAX_CORES, else 1: one core ran the "
+              "solves faster on a shared machine, docs/benchmarks.md); a Dask sweep's workers take it each "
+              "only when it is given, and its scheduling process is left alone")
+DEFAULT_TOLERANCE = 1e-6  # ehl_jax.SolverConfig's rtol and atol
+
+
+class UsageError(Exception):
+    """A command line that the parser refuses; ``parser``: the (sub)parser whose usage to print."""
+
+    def __init__(self, parser: argparse.ArgumentParser, message: str):
+        super().__init__(message)
+        self.parser = parser
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors reach main() (which returns 2) instead of exiting."""
+
+    def error(self, message):
+        raise UsageError(self, message)
+
+    def _get_values(self, action, arg_strings):
+        # "--flag=--": argparse drops the "--" and hands the flag's type an empty list
+        if action.nargs is None and action.option_strings and not [a for a in arg_strings if a != "--"]:
+            self.error(f"argument {'/'.join(action.option_strings)}: expected one value, got '--'")
+        return super()._get_values(action, arg_strings)
+
+
+def usage_error(exc: UsageError) -> int:
+    """Print the usage of the parser that refused and one ``error:`` line on stderr; returns 2."""
+    exc.parser.print_usage(sys.stderr)
+    print(f"error: {exc}", file=sys.stderr)
+    return 2
+
+
+def add_tolerance_flags(group) -> None:
+    """--uniform, --rtol, --atol (an argparse parser or group)."""
+    group.add_argument("--uniform", action="store_true", help="uniform grid (default: clustered at the rim)")
+    group.add_argument("--rtol", type=float, default=None,
+                       help=f"relative tolerance of the solver (default {DEFAULT_TOLERANCE:g})")
+    group.add_argument("--atol", type=float, default=None,
+                       help=f"absolute tolerance of the solver (default {DEFAULT_TOLERANCE:g})")
+
+
+def add_process_flags(p) -> None:
+    """The process flags of a computing command: --no-cache and --cores."""
+    p.add_argument("--no-cache", action="store_true",
+                   help="do not read or write the persistent compilation cache (as EHL_JAX_CACHE_DIR=off; "
+                        "default: the folder EHL_JAX_CACHE_DIR or ~/.cache/ehl-jax/jax-<versions>)")
+    p.add_argument("--cores", default=None, metavar="N", help=CORES_HELP)
+
+
+def exit_now(code: int) -> None:
+    """End the process with ``code`` after flushing stdout, stderr and logging, skipping the
+    interpreter's teardown (finalising JAX's and every module's objects). Every output was
+    written and closed before; when a non-daemon thread is still running the ordinary exit waits
+    for it instead."""
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        if "logging" in sys.modules:
+            sys.modules["logging"].shutdown()
+    except (OSError, ValueError):
+        sys.exit(code)
+    import threading
+
+    if any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread()):
+        sys.exit(code)
+    os._exit(code)
