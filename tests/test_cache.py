@@ -290,13 +290,11 @@ def test_cache_folder_from_environment(monkeypatch, tmp_path):
 
 
 _LOAD_ALONE = """
-import importlib.util, sys
-for name, path in (("cli_main", {main!r}), ("optimize_cli", {opt!r})):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+import importlib, sys
+for name in ("ehl_jax.cli._main", "optimize.cli"):
+    module = importlib.import_module(name)
     module.build_parser().format_help()
-    if name == "cli_main":
+    if name == "ehl_jax.cli._main":
         for command in ("simulate", "bounce", "gradient", "sweep", "reproduce", "warmup"):
             try:
                 module.build_parser().parse_args([command, "--help"])
@@ -308,9 +306,9 @@ assert not heavy, heavy
 
 
 def test_cli_modules_build_their_parsers_without_jax():
-    """The CLI modules themselves import only the standard library at module level."""
-    code = _LOAD_ALONE.format(main=str(ROOT / "ehl_jax" / "cli" / "_main.py"), opt=str(ROOT / "optimize" / "cli.py"))
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    """The CLI modules (every command's module, the shared layers, the package inits they pass
+    through) import only the standard library at module level."""
+    proc = subprocess.run([sys.executable, "-c", _LOAD_ALONE], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
 
 

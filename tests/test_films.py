@@ -234,10 +234,10 @@ def test_film_flags_need_a_physical_scene(tmp_path, capsys):
 
 def test_cli_fluid_table_is_the_library_s():
     from ehl_jax._films import FILM_NAMES, FLUIDS, SLIP_MODELS
-    from ehl_jax.cli import _main
+    from ehl_jax.cli import _scene_args
 
-    assert _main.FLUID_NAMES == tuple(FLUIDS) and _main.FILM_NAMES == FILM_NAMES
-    assert _main.SLIP_MODELS == SLIP_MODELS
+    assert _scene_args.FLUID_NAMES == tuple(FLUIDS) and _scene_args.FILM_NAMES == FILM_NAMES
+    assert _scene_args.SLIP_MODELS == SLIP_MODELS
 
 
 def test_cli_gas_film_writes_its_model(tmp_path):

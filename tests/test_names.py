@@ -38,17 +38,17 @@ def test_every_name_is_accepted_where_it_is_used():
 
 def test_command_lines_use_the_shared_objects():
     from ehl_jax import _checks, _films, _gradients, _names, _scenes
-    from ehl_jax.cli import _main
+    from ehl_jax.cli import _gradient, _scene_args
     from optimize import _names as opt_names
     from optimize import cli as optimize_cli
     from optimize import crosscheck, lagrangian, loop, objectives
 
-    assert _main.SOLVER_NAMES is _names.SOLVER_NAMES and _main.OBJECTIVES is _names.OBJECTIVE_NAMES
-    assert _main.SCENE_FIELDS is _names.SCENE_FIELDS is _gradients.SCENE_FIELDS
-    assert _main.DIMENSIONLESS_FIELDS is _names.DIMENSIONLESS_FIELDS is _gradients.DIMENSIONLESS_FIELDS
-    assert _main.FLUID_NAMES is _names.FLUID_NAMES is optimize_cli.FLUID_NAMES
-    assert _main.FILM_NAMES is _films.FILM_NAMES and _main.SLIP_MODELS is _films.SLIP_MODELS
-    assert _main.PHI_LIMIT is _checks.PHI_LIMIT
+    assert _scene_args.SOLVER_NAMES is _names.SOLVER_NAMES and _gradient.OBJECTIVES is _names.OBJECTIVE_NAMES
+    assert _gradient.SCENE_FIELDS is _names.SCENE_FIELDS is _gradients.SCENE_FIELDS
+    assert _gradient.DIMENSIONLESS_FIELDS is _names.DIMENSIONLESS_FIELDS is _gradients.DIMENSIONLESS_FIELDS
+    assert _scene_args.FLUID_NAMES is _names.FLUID_NAMES is optimize_cli.FLUID_NAMES
+    assert _scene_args.FILM_NAMES is _films.FILM_NAMES and _scene_args.SLIP_MODELS is _films.SLIP_MODELS
+    assert _gradient.PHI_LIMIT is _checks.PHI_LIMIT
     assert optimize_cli.DEFAULTS is _names.SCENE_DEFAULTS is _scenes.DEFAULTS
     assert optimize_cli.OBJECTIVE_NAMES is opt_names.OBJECTIVE_NAMES is objectives.OBJECTIVE_NAMES
     assert optimize_cli.OPTIMIZER_NAMES is lagrangian.OPTIMIZER_NAMES

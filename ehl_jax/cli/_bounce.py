@@ -1,7 +1,7 @@
 """``ehl-jax bounce``: one impact through rebound until the body leaves the film.
 
-The parser is ``_main._add_bounce`` (same flags as ``simulate``, plus ``--stop-time`` /
-``--stop-gap``, a fixed stop instead of the return to D(0)); this module runs the command. Writes DIR/result.json (the bounce's numbers, the approach's under
+The parser (``add_bounce``: the flags of ``simulate``, plus ``--stop-time`` / ``--stop-gap``, a
+fixed stop instead of the return to D(0)) and the command. Writes DIR/result.json (the bounce's numbers, the approach's under
 ``approach``), DIR/result.npz and DIR/summary.png (D, V and the energies against time). Only
 the standard library is imported at the top: JAX comes in when the command runs.
 """
@@ -11,9 +11,10 @@ from __future__ import annotations
 import math
 import sys
 
-from . import _main
+from . import _scene_args
+from ._scene_args import _add_cache_flag, _add_film, _add_numerics, _add_point
 
-__all__ = ["cmd_bounce"]
+__all__ = ["add_bounce", "cmd_bounce"]
 
 _ROWS = ("restitution", "velocity_end", "peak_velocity", "t_peak", "contact_time", "min_pressure",
          "energy_approach", "energy_contact", "energy_tail", "energy_error", "t_end")
@@ -22,11 +23,11 @@ _ROWS = ("restitution", "velocity_end", "peak_velocity", "t_peak", "contact_time
 def _summary(result, wall_s: float) -> str:
     bounce = result.bounce
     rows = [("status", bounce.status), ("message", bounce.message)]
-    rows += [(name, _main._fmt(getattr(bounce, name), 3 if name == "energy_error" else 6)) for name in _ROWS]
+    rows += [(name, _scene_args._fmt(getattr(bounce, name), 3 if name == "energy_error" else 6)) for name in _ROWS]
     if bounce.min_pressure_physical is not None:
-        rows.append(("min pressure [Pa]", _main._fmt(bounce.min_pressure_physical, 4)))
+        rows.append(("min pressure [Pa]", _scene_args._fmt(bounce.min_pressure_physical, 4)))
     rows += [
-        ("approach", f"{result.status}, bubble volume {_main._fmt(result.bubble_volume)}"),
+        ("approach", f"{result.status}, bubble volume {_scene_args._fmt(result.bubble_volume)}"),
         ("steps", f"{result.steps_accepted} + {bounce.steps_accepted} accepted, "
                   f"{result.steps_rejected} + {bounce.steps_rejected} rejected"),
         ("wall time", f"{wall_s:.2f} s"),
@@ -72,34 +73,34 @@ def cmd_bounce(args) -> int:
     import ehl_jax
     from ehl_jax.io import atomic_dir, config_to_dict, plot_bounce, versions, write_bounce
 
-    scene = _main._scene(args)
-    film, fluid, choice = _main._film(args, scene, bounce=True)
-    solid = _main.check_solid(args, scene)
-    grid, config = _main._configs(args)
+    scene = _scene_args._scene(args)
+    film, fluid, choice = _scene_args._film(args, scene, bounce=True)
+    solid = _scene_args.check_solid(args, scene)
+    grid, config = _scene_args._configs(args)
     stops = _stops(args)
-    out = _main._out(args)
+    out = _scene_args._out(args)
     if not (math.isfinite(args.accuracy) and args.accuracy > 0):
         raise ValueError(f"--accuracy {args.accuracy!r}: must be a positive number (a change of e)")
     if scene is None:
-        n = _main._exponent(args)
-        stokes = _main.check_positive("stokes", _main.DEFAULT_STOKES if args.stokes is None else args.stokes)
+        n = _scene_args._exponent(args)
+        stokes = _scene_args.check_positive("stokes", _scene_args.DEFAULT_STOKES if args.stokes is None else args.stokes)
         ehl_jax.bounce_stop(**stops, config=config)  # bad stops fail here, before any compute
     else:
         n = float(scene.n)
         stokes = float(ehl_jax.scales(scene).stokes)
     print(f"compiling and running the bounce n={n:g}, St={stokes:.6g}, N={grid.n_cells} "
           "(first run compiles, ~15-25 s)", flush=True)
-    result, wall_s = _main._run_scene(scene, n, stokes, grid, config, film=film, **stops)
-    record = _main.film_record(result, fluid)
+    result, wall_s = _scene_args._run_scene(scene, n, stokes, grid, config, film=film, **stops)
+    record = _scene_args.film_record(result, fluid)
     print(_summary(result, wall_s))
-    print(_main.validity_lines(record, choice, solid))
+    print(_scene_args.validity_lines(record, choice, solid))
     check = _outer_film(args, scene, n, stokes, grid, config, stops, result, film)
     extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions(),
                  stop=dict(kind="separation" if args.stop_time is None and args.stop_gap is None
                            else "time" if args.stop_time is not None else "gap",
                            stop_time=args.stop_time, stop_gap=args.stop_gap), film_model=record)
     if scene is not None:
-        extra["validity"] = _main.validity_record(scene, result, choice, solid)
+        extra["validity"] = _scene_args.validity_record(scene, result, choice, solid)
     if check is not None:
         extra["outer_film_check"] = check
     with atomic_dir(out) as tmp:
@@ -107,3 +108,32 @@ def cmd_bounce(args) -> int:
         plot_bounce(result, tmp / "summary.png")
     print(f"wrote {out / 'result.json'}, result.npz, summary.png")
     return 0 if result.bounce.ok else 1
+
+
+def add_bounce(sub) -> None:
+    p = sub.add_parser(
+        "bounce",
+        help="one run through rebound to separation: the coefficient of restitution",
+        description=(
+            "Run one impact to rebound onset (the bubble is measured there), then on through the "
+            "rebound until the body rises back through its starting gap D(0): status 'separated', "
+            "e = V/V0 there; 'captured' (e = 0) if V falls back through 0 first. Writes "
+            "DIR/result.json, DIR/result.npz and DIR/summary.png. Flags as for simulate."
+        ),
+    )
+    _add_point(p)
+    _add_film(p)
+    _add_numerics(p)
+    stop = p.add_argument_group("stop (instead of the return to D(0); give at most one)")
+    stop.add_argument("--stop-time", type=float, metavar="T",
+                      help="stop at time T from the start of the run (T units; seconds for a physical scene)")
+    stop.add_argument("--stop-gap", type=float, metavar="D",
+                      help="stop when the tip position rises through D, above the start D(0) "
+                           "(H units; metres for a physical scene)")
+    p.add_argument("--accuracy", type=float, default=0.01,
+                   help="the accuracy of e (default 0.01): for --fluid without --film, the film model is chosen "
+                        "to meet it (docs/model.md section 21); for n < 4/3 without --body-radius, warn when "
+                        "1.5 x R_out moves e by more than this")
+    p.add_argument("--out", default="bounce-out", metavar="DIR", help="output folder (default bounce-out)")
+    _add_cache_flag(p)
+    p.set_defaults(func=cmd_bounce)

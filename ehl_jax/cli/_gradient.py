@@ -1,0 +1,232 @@
+"""``ehl-jax gradient``: an objective of the end state and its gradient; gradient.json."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from ehl_jax._names import (
+    DIMENSIONLESS_FIELDS,
+    PHI_LIMIT,
+    SCENE_FIELDS,
+)
+from ehl_jax._names import OBJECTIVE_NAMES as OBJECTIVES
+
+from ._scene_args import (
+    _NEEDED,
+    DEFAULT_STOKES,
+    _add_cache_flag,
+    _add_numerics,
+    _add_point,
+    _configs,
+    _exponent,
+    _fmt,
+    _out,
+    _scene,
+    check_positive,
+)
+
+DEFAULT_GRADIENT_OUT = "runs/gradient"
+
+
+DEFAULT_OBJECTIVE = "bubble_volume"
+
+
+DEFAULT_OBJECTIVE_PHYSICAL = "bubble_volume_physical"
+
+
+WRT_DIMENSIONLESS = ("n", "stokes")
+
+
+WRT_PHYSICAL = ("n", "k", "approach_speed")
+
+
+# central differences (f(x + h) - f(x - h)) / 2h with h = 1e-4 |x| (ehl_jax.check_gradient)
+FD_TIGHT_TOL = 1e-7  # looser solver tolerances: a note that the differences carry solver noise
+
+
+def _add_gradient(sub) -> None:
+    p = sub.add_parser(
+        "gradient",
+        help="an objective of the end state and its gradient",
+        description=(
+            "Run one impact to rebound onset, differentiating an objective of the end state, and "
+            "write DIR/gradient.json. Dimensionless (--n, --stokes; default --stokes 1000): the "
+            "gradient with respect to n and St. Physical (--n --k --V --mass --e-star --eta, SI "
+            "units): with respect to n, k and V0. --check-fd compares each component with a "
+            "central finite difference (two more runs per parameter)."
+        ),
+    )
+    _add_point(p)
+    grad = p.add_argument_group("gradient")
+    grad.add_argument(
+        "--objective",
+        choices=tuple(OBJECTIVES),
+        metavar="NAME",
+        help=(
+            f"objective, one of {', '.join(OBJECTIVES)} (default {DEFAULT_OBJECTIVE}; physical "
+            f"scene: {DEFAULT_OBJECTIVE_PHYSICAL})"
+        ),
+    )
+    grad.add_argument(
+        "--wrt",
+        metavar="NAMES",
+        help=(
+            f"comma-separated parameters (default {','.join(WRT_DIMENSIONLESS)}; physical scene "
+            f"{','.join(WRT_PHYSICAL)}, there any of {','.join(SCENE_FIELDS)})"
+        ),
+    )
+    grad.add_argument(
+        "--mode", default="forward", choices=("forward", "reverse"), help="AD mode (default forward: cheaper for a few parameters)"
+    )
+    grad.add_argument(
+        "--check-fd",
+        action="store_true",
+        help=(
+            "also central finite differences, step h = 1e-4 |x| (ehl_jax.check_gradient)"
+        ),
+    )
+    _add_numerics(p)
+    p.add_argument(
+        "--out",
+        default=DEFAULT_GRADIENT_OUT,
+        metavar="DIR",
+        help=f"output folder (default {DEFAULT_GRADIENT_OUT})",
+    )
+    _add_cache_flag(p)
+    p.set_defaults(func=_cmd_gradient)
+
+
+def _wrt(args, physical: bool) -> tuple[str, ...]:
+    allowed = SCENE_FIELDS if physical else DIMENSIONLESS_FIELDS
+    if args.wrt is None:
+        return WRT_PHYSICAL if physical else WRT_DIMENSIONLESS
+    wrt = tuple(name.strip() for name in args.wrt.split(","))
+    bad = [name for name in wrt if name not in allowed]
+    if bad or not wrt:
+        kind = "a physical scene" if physical else "a dimensionless run (--stokes)"
+        raise ValueError(f"--wrt {args.wrt}: for {kind} allowed are {', '.join(allowed)}")
+    if len(set(wrt)) != len(wrt):
+        raise ValueError(f"--wrt {args.wrt}: a parameter is named twice")
+    return wrt
+
+
+def _objective(args, physical: bool) -> str:
+    if args.objective is None:
+        return DEFAULT_OBJECTIVE_PHYSICAL if physical else DEFAULT_OBJECTIVE
+    if not physical and args.objective.endswith("_physical"):
+        raise ValueError(
+            f"--objective {args.objective}: needs a physical scene ({_NEEDED}); a dimensionless run "
+            f"has no SI units (use {args.objective.removesuffix('_physical')})"
+        )
+    return args.objective
+
+
+def _cmd_gradient(args) -> int:
+    import diffrax
+    import equinox as eqx
+
+    import ehl_jax
+    from ehl_jax.io import atomic_dir, config_to_dict, versions, write_gradient
+
+    scene = _scene(args)
+    physical = scene is not None
+    wrt = _wrt(args, physical)
+    objective = _objective(args, physical)
+    grid, config = _configs(args, parameters=len(wrt) if args.mode == "forward" else 0)
+    out = _out(args)
+    adjoint = diffrax.ForwardMode() if args.mode == "forward" else diffrax.RecursiveCheckpointAdjoint()
+    config = eqx.tree_at(lambda c: c.adjoint, config, adjoint)
+    phi = None
+    if physical:
+        n = float(scene.n)
+        stokes = float(ehl_jax.scales(scene).stokes)
+        if scene.density is not None:
+            phi = float(ehl_jax.quasi_static_phi(scene))
+        point = {name: float(getattr(scene, name)) for name in SCENE_FIELDS}
+    else:
+        n = _exponent(args)
+        stokes = check_positive("stokes", DEFAULT_STOKES if args.stokes is None else args.stokes)
+        scene = ehl_jax.DimensionlessScene(ehl_jax.PowerLaw(n), stokes)
+        point = {"n": n, "stokes": stokes}
+    # one grid for the run and the shifted runs of --check-fd, its clustering recorded as used
+    if grid.clustered:
+        from ehl_jax._discretise import (
+            default_axis_fraction,
+            default_axis_width,
+            default_rim_width,
+            dry_rim_radius,
+        )
+
+        n_ref = float(scene.profile.reference_exponent)
+        grid = eqx.tree_at(lambda g: (g.rim_radius, g.rim_width, g.axis_fraction, g.axis_width), grid,
+                           (dry_rim_radius(n_ref) if grid.rim_radius is None else grid.rim_radius,
+                            default_rim_width(stokes) if grid.rim_width is None else grid.rim_width,
+                            default_axis_fraction(n_ref) if grid.axis_fraction is None else grid.axis_fraction,
+                            default_axis_width(n_ref, grid.n_cells) if grid.axis_width is None else grid.axis_width),
+                           is_leaf=lambda x: x is None)
+    model = ehl_jax.discretise(grid, scene.profile, stokes, ehl_jax.scales(scene) if physical else None)
+    print(
+        f"compiling and running {objective} and its gradient wrt {', '.join(wrt)} at n={n:g}, "
+        f"St={stokes:.6g}, N={grid.n_cells}, {args.mode} mode (first run compiles, ~10-30 s)",
+        flush=True,
+    )
+    if phi is not None and phi > PHI_LIMIT:
+        from ehl_jax._model_choice import solid_inertia
+
+        print(f"warning: {solid_inertia(scene)['message']} (docs/model.md section 21)", file=sys.stderr)
+    start = time.perf_counter()
+    result = ehl_jax.value_and_grad(objective, scene, wrt, config=config, model=model)
+    wall_s = time.perf_counter() - start
+    print(f"done in {wall_s:.2f} s")
+
+    fd, rel_diff, steps = {}, {}, {}
+    fd_wall_s = None
+    if args.check_fd and result.ok:
+        if max(float(config.rtol), float(config.atol)) > FD_TIGHT_TOL:
+            print(
+                f"note: at rtol={float(config.rtol):g}, atol={float(config.atol):g} the adaptive steps put "
+                "noise of about rtol |f| / h into the differences (up to percents); for a tight check use "
+                "--rtol 1e-8 --atol 1e-8"
+            )
+        check = ehl_jax.check_gradient(objective, scene, wrt, config=config, model=model,
+                                       progress=lambda line: print(line, flush=True))
+        fd, rel_diff, steps, fd_wall_s = check.fd, check.rel_diff, check.steps, check.fd_wall_s
+    elif args.check_fd:
+        print("finite differences skipped: the run failed")
+
+    rows = [("status", result.status), ("message", result.message), ("objective", objective)]
+    rows.append(("value", _fmt(result.value, 10)))
+    width = max([len(name) for name, _ in rows] + [len(f"d/d{name}") for name in wrt])
+    lines = [f"  {name:<{width}}  {value}" for name, value in rows]
+    for name in wrt:
+        line = f"  {'d/d' + name:<{width}}  {_fmt(result.gradient[name], 10):>17}"
+        if name in fd:
+            line += f"   fd {_fmt(fd[name], 10):>17}   rel diff {_fmt(rel_diff[name], 3)}"
+        lines.append(line)
+    if fd_wall_s is not None:
+        lines.append(f"  {'fd wall time':<{width}}  {fd_wall_s:.2f} s ({2 * len(wrt)} runs)")
+    print("\n".join(lines))
+
+    data = dict(
+        objective=objective,
+        value=result.value,
+        gradient={name: result.gradient[name] for name in wrt},
+        status=result.status,
+        message=result.message,
+        ok=result.ok,
+        mode=args.mode,
+        wrt=list(wrt),
+        point=point,
+    )
+    if physical:
+        data["stokes"] = stokes
+    if args.check_fd:
+        data.update(fd=fd, rel_diff=rel_diff, fd_step=steps, fd_wall_s=fd_wall_s)
+    data.update(wall_s=wall_s, config=config_to_dict(grid, config, scene if physical else None), versions=versions())
+    if phi is not None:
+        data["phi"] = phi
+    with atomic_dir(out) as tmp:
+        write_gradient(tmp, data)
+    print(f"wrote {out / 'gradient.json'}")
+    return 0 if result.ok else 1

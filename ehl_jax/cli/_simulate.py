@@ -1,0 +1,117 @@
+"""``ehl-jax simulate``: one run to rebound onset; result.json, result.npz, summary.png."""
+
+from __future__ import annotations
+
+from ._scene_args import (
+    DEFAULT_GRID,
+    DEFAULT_STOKES,
+    _add_cache_flag,
+    _add_film,
+    _add_numerics,
+    _add_point,
+    _configs,
+    _exponent,
+    _film,
+    _fmt,
+    _out,
+    _resolve_accuracy,
+    _run_scene,
+    _scene,
+    check_positive,
+    check_solid,
+    film_record,
+    validity_lines,
+    validity_record,
+)
+
+DEFAULT_OUT = "runs/simulate"
+
+
+def _add_simulate(sub) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="one run to rebound onset",
+        description=(
+            "Run one impact to rebound onset and write DIR/result.json, DIR/result.npz and "
+            "DIR/summary.png. Give either --stokes (dimensionless run) or all of --k --V --mass "
+            "--e-star --eta (a physical scene in SI units); default --stokes 1000."
+        ),
+    )
+    _add_point(p)
+    _add_film(p)
+    num = _add_numerics(p)
+    num.add_argument("--accuracy", type=float, default=None, metavar="A",
+                     help="relative accuracy of the bubble volume (e.g. 0.01): grid and tolerances from the "
+                          "automatic-resolution rule (docs/model.md section 16) unless --grid/--rtol/--atol say "
+                          "otherwise; with --grid, a warning when the grid is coarser than the rule asks; with "
+                          "--fluid and no --film, the film model is chosen to meet it (default 0.01; section 21)")
+    p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output folder (default {DEFAULT_OUT})")
+    _add_cache_flag(p)
+    p.set_defaults(func=_cmd_simulate)
+
+
+def _summary(result, wall_s: float, phi: float | None) -> str:
+    from ehl_jax.io import SCALAR_FIELDS
+
+    rows = [(name, result.status if name == "status" else result.message if name == "message"
+             else _fmt(getattr(result, name), 3 if name == "energy_error" else 6))
+            for name in SCALAR_FIELDS if not name.startswith("steps_")]
+    rows += [
+        ("steps", f"{result.steps_accepted} accepted, {result.steps_rejected} rejected"),
+        ("wall time", f"{wall_s:.2f} s"),
+    ]
+    if result.scales is not None:
+        sc = result.scales
+        rows += [
+            ("H [m]", _fmt(float(sc.height), 4)),
+            ("L [m]", _fmt(float(sc.radius), 4)),
+            ("P [Pa]", _fmt(float(sc.pressure), 4)),
+            ("T [s]", _fmt(float(sc.time), 4)),
+            ("bubble [m^3]", _fmt(result.bubble_volume_physical, 4)),
+        ]
+        if phi is not None:
+            rows.append(("phi", _fmt(phi, 3)))
+    width = max(len(name) for name, _ in rows)
+    return "\n".join(f"  {name:<{width}}  {value}" for name, value in rows)
+
+
+def _cmd_simulate(args) -> int:
+    import ehl_jax
+    from ehl_jax.io import atomic_dir, config_to_dict, plot_summary, versions, write_result
+
+    scene = _scene(args)
+    film, fluid, choice = _film(args, scene)
+    solid = check_solid(args, scene)
+    explicit_grid = args.grid is not None
+    args.grid = DEFAULT_GRID if args.grid is None else args.grid
+    if scene is None:
+        n = _exponent(args)
+        stokes = check_positive("stokes", DEFAULT_STOKES if args.stokes is None else args.stokes)
+        phi = None
+    else:
+        n = float(scene.n)
+        stokes = float(ehl_jax.scales(scene).stokes)
+        phi = float(ehl_jax.quasi_static_phi(scene)) if scene.density is not None else None
+    if args.accuracy is not None:
+        _resolve_accuracy(args, n, stokes, explicit_grid)
+    grid, config = _configs(args)
+    out = _out(args)
+    print(
+        f"compiling and running n={n:g}, St={stokes:.6g}, N={grid.n_cells} (first run compiles, ~5-10 s)",
+        flush=True,
+    )
+    result, wall_s = _run_scene(scene, n, stokes, grid, config, film=film)
+    record = film_record(result, fluid)
+    print(_summary(result, wall_s, phi))
+    print(validity_lines(record, choice, solid))
+
+    extra = dict(wall_s=wall_s, config=config_to_dict(grid, config, scene), versions=versions(), film_model=record)
+    if phi is not None:
+        extra["phi"] = phi
+    if scene is not None:
+        extra["validity"] = validity_record(scene, result, choice, solid)
+    with atomic_dir(out) as tmp:
+        write_result(result, tmp, **extra)
+        plot_summary(result, tmp / "summary.png")
+    print(f"wrote {out / 'result.json'}, result.npz, summary.png")
+    return 0 if result.ok else 1
