@@ -140,13 +140,16 @@ def fit(air: list, water: list) -> dict:
         for key in ("pressure_over_ambient", "stokes", "knudsen_at_h_min"):
             out[f"mapped_{key}"] = [min(r[key] for r in ok), max(r[key] for r in ok)]
     inc = [r for r in air if r["incompressible"]["status"] == "rebound"]
-    if len(inc) >= 2:
-        x = np.log([r["stokes"] for r in inc])
+    x = np.log([r["stokes"] for r in inc])
+    # St depends on V0 and R, not on E*: rows at one V0 and R (the quick preset's rebounds) give one
+    # St, to rounding, and no line to fit (polyfit's rank warning)
+    if len(inc) >= 2 and np.ptp(x) > 1e-6:
         y = np.log([r["incompressible"]["h_min"] for r in inc])
         slope, intercept = np.polyfit(x, y, 1)
         residual = float(np.max(np.abs(y - (intercept + slope * x))))
         out["h_min_fit"] = dict(coefficient=float(np.exp(intercept)), exponent=float(slope),
                                 max_log_residual=residual)
+    if inc:
         out["min_pressure_approach"] = min(r["min_pressure_approach"] for r in inc)
     wet = [r for r in water if r.get("suction") is not None]
     if wet:
