@@ -158,8 +158,13 @@ def test_cavitation_far_below_the_suction_is_the_intact_film(incompressible_boun
     # the pressure never reaches p_c: the vector field takes the incompressible path (not bit for bit:
     # XLA compiles it inside another program; measured 8e-13 on e, 1e-13 on the gap)
     assert b.restitution == pytest.approx(a.restitution, rel=1e-10)
-    # the lowest pressure is sampled on the accepted steps, whose times move with round-off (measured 2.7e-8)
-    assert b.min_pressure == pytest.approx(a.min_pressure, rel=1e-7)
+    # the lowest pressure is sampled on the accepted steps only, and those move with round-off: the two
+    # runs' step times agree to 1e-14 up to rebound onset, then the bounce's step controller carries the
+    # difference to 1e-5 relative and to 7.8e-4 (absolute) by separation, so the sampled minimum moves
+    # with where the steps land near it. Measured 1.75e-4 (-0.993073 against -0.992899, 64 cells, the
+    # Rodas4 default at rtol 1e-6; 2.7e-8 when the steps stayed together); 5e-4 bounds it. e and h (to 1e-10)
+    # are the tight checks of the limit
+    assert b.min_pressure == pytest.approx(a.min_pressure, rel=5e-4)
     assert np.allclose(far.h, incompressible_bounce.h, rtol=1e-10, atol=0)
 
 
