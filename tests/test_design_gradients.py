@@ -69,16 +69,9 @@ def test_reverse_matches_forward_mode(objective):
     # solves the forward mode solves with I - gamma h J and the reverse mode with its transpose
     # (stiff: rounding grows with its condition). Measured for the sealed bubble_volume with
     # jax 0.10.2 / diffrax 0.7.2: 1.27e-6 apart in d/dn (the Rodas4 mode gap at tight tolerance,
-    # which Kvaerno5 does not have); 3e-6 bounds it, still 1e-5 below the FD checks' tolerance.
-    # dimple_depth: 4.5e-7 (n), 1.1e-6 (St). h_min (the parabolic vertex at the argmin, whose formula
-    # divides by the second difference of three gaps) has the larger gap: 7.1e-6 in d/dn and 6.6e-6
-    # in d/dSt in this test's process, 1.9e-5 in d/dn in a separate process for the same inputs (its
-    # reverse mode moved by 2.6e-5 with the compilation, the forward mode by 1e-14), and 9.4e-6 at
-    # rtol 1e-10 (not shrinking with the tolerance: rounding, not truncation); 5e-5 bounds it, still
-    # half the FD checks' tolerance
-    rel = 5e-5 if objective == "h_min" else 3e-6
+    # which Kvaerno5 does not have); 3e-6 bounds it, still 1e-5 below the FD checks' tolerance
     for name in ("n", "stokes"):
-        assert rev.gradient[name] == pytest.approx(fwd.gradient[name], rel=rel)
+        assert rev.gradient[name] == pytest.approx(fwd.gradient[name], rel=3e-6)
 
 
 def test_event_time_gradient_matches_implicit_function_formula():
