@@ -166,7 +166,19 @@ def gradient_config(config: SolverConfig | None) -> SolverConfig:
     check_config(config)
     if not isinstance(config.adjoint, dfx.AbstractAdjoint):
         raise ValueError(f"adjoint={config.adjoint!r}: must be a diffrax adjoint, e.g. diffrax.ForwardMode()")
-    return traced_config(config)  # tolerances traced: no recompilation when they change
+    return traced_config(every_step_checkpoints(config))  # tolerances traced: no recompilation when they change
+
+
+def every_step_checkpoints(config: SolverConfig) -> SolverConfig:
+    """Reverse mode with a checkpoint at every step (``max_steps`` of them) where the adjoint is
+    ``RecursiveCheckpointAdjoint()`` with its default binomial checkpoints: from those the
+    backward pass steps again from a checkpoint, and its Rodas4 steps do not retrace the forward
+    pass exactly (d t_end/dSt at n = 6, St = 100, 100 cells, rtol 1e-10: 0.68 % off the forward
+    mode and the central differences; with every step kept: 5e-12)."""
+    adjoint = config.adjoint
+    if isinstance(adjoint, dfx.RecursiveCheckpointAdjoint) and adjoint.checkpoints is None:
+        return eqx.tree_at(lambda c: c.adjoint, config, dfx.RecursiveCheckpointAdjoint(checkpoints=config.max_steps))
+    return config
 
 
 def _forward(config: SolverConfig) -> bool:
@@ -443,7 +455,8 @@ def profile_sensitivity(
     check_config(config)
     model, threshold = _model_and_threshold(scene, grid, model, contact_threshold)
     scene = _as_arrays(scene)
-    value, grads, status = _height_gradient(objective_function(objective), scene, model, traced_config(config),
+    value, grads, status = _height_gradient(objective_function(objective), scene, model,
+                                            traced_config(every_step_checkpoints(config)),
                                             smoothing, threshold)
     result = _package(value, grads, status)
     cells = np.asarray(result.gradient["cells"], dtype=np.float64)

@@ -67,11 +67,13 @@ def test_reverse_matches_forward_mode(objective):
     fwd = value_and_grad_dimensionless(objective, 3.0, 1000.0, model=model, config=forward)
     # the same derivative of the same discrete program up to rounding; through Rodas4's stage
     # solves the forward mode solves with I - gamma h J and the reverse mode with its transpose
-    # (stiff: rounding grows with its condition). Measured for the sealed bubble_volume with
-    # jax 0.10.2 / diffrax 0.7.2: 1.27e-6 apart in d/dn (the Rodas4 mode gap at tight tolerance,
-    # which Kvaerno5 does not have); 3e-6 bounds it, still 1e-5 below the FD checks' tolerance
+    # (stiff: rounding grows with its condition). The reverse mode keeps every step
+    # (every_step_checkpoints); with diffrax's binomial checkpoints its backward pass did not
+    # retrace the forward one and the modes were 1.27e-6 apart for bubble_volume, 7e-6 to 1.9e-5
+    # for h_min. Measured with every step kept: 2.4e-10 (n) and 1.3e-9 (St) for bubble_volume,
+    # 1.3e-9 and 2.5e-9 for h_min; 1e-8 bounds them (and dimple_depth passes it)
     for name in ("n", "stokes"):
-        assert rev.gradient[name] == pytest.approx(fwd.gradient[name], rel=3e-6)
+        assert rev.gradient[name] == pytest.approx(fwd.gradient[name], rel=1e-8)
 
 
 def test_event_time_gradient_matches_implicit_function_formula():
