@@ -122,11 +122,7 @@ def test_restitution_gradient_forward_equals_reverse():
         config = SolverConfig(adjoint=adjoint, rtol=1e-8, atol=1e-8)
         g = ehl_jax.value_and_grad_dimensionless("restitution", 2.0, 300.0, config=config, grid=GridConfig(n_cells=48))
         grads.append(np.array([g.gradient["n"], g.gradient["stokes"]]))
-    # the same derivative of the same discrete program up to rounding: through Rodas4's stage
-    # solves the forward mode solves with I - gamma h J and the reverse mode with its transpose.
-    # Measured with the Rodas4 default: 1.86e-9 apart in d e/dSt, 5.5e-10 in d e/dn (3e-14 was
-    # Kvaerno5's, which has no such gap); 5e-9 bounds it, far below the FD checks' 1e-4
-    np.testing.assert_allclose(grads[0], grads[1], rtol=5e-9)
+    np.testing.assert_allclose(grads[0], grads[1], rtol=1e-10)  # measured 6.0e-12 (n), 1.7e-12 (St), Rodas4
 
 
 @pytest.mark.parametrize(
