@@ -1030,7 +1030,7 @@ def _sweep_inputs(args):
     if args.V is not None:
         stokes = _once("--V", [check_positive("V", v) for v in _float_list("--V", args.V)])
     else:
-        stokes = _once("--stokes", check_stokes_numbers(_float_list("--stokes", args.stokes or "100,1000"), "--stokes"))
+        stokes = _once("--stokes", check_stokes_numbers(_float_list("--stokes", "100,1000" if args.stokes is None else args.stokes), "--stokes"))
     for flag, value in (("--batch-size", args.batch_size), ("--max-steps", args.max_steps)):
         if value is not None:
             check_count(flag, value)
