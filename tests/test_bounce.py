@@ -122,7 +122,7 @@ def test_restitution_gradient_forward_equals_reverse():
         config = SolverConfig(adjoint=adjoint, rtol=1e-8, atol=1e-8)
         g = ehl_jax.value_and_grad_dimensionless("restitution", 2.0, 300.0, config=config, grid=GridConfig(n_cells=48))
         grads.append(np.array([g.gradient["n"], g.gradient["stokes"]]))
-    np.testing.assert_allclose(grads[0], grads[1], rtol=1e-10)  # measured 3e-14
+    np.testing.assert_allclose(grads[0], grads[1], rtol=1e-10)  # measured 6.0e-12 (n), 1.7e-12 (St), Rodas4
 
 
 @pytest.mark.parametrize(
