@@ -152,38 +152,6 @@ _RODAS5P = _stiffly_accurate(
 )
 
 
-def _from_standard(gamma, alpha, gamma_ij, b, b_hat):
-    """Tableau of a method given in the standard form k_i = h f(y0 + sum_j alpha_ij k_j) + h J
-    sum_j gamma_ij k_j (gamma_ii = gamma), y1 = y0 + sum b_i k_i, embedded sum b_hat_i k_i:
-    with U = Gamma k, a = alpha Gamma^-1, c = -Gamma^-1 (strictly lower), m = b Gamma^-1,
-    e = (b - b_hat) Gamma^-1, stage times the row sums of alpha, d the row sums of Gamma
-    (Hairer & Wanner 1996, section IV.7)."""
-    alpha, b, b_hat = np.asarray(alpha, float), np.asarray(b, float), np.asarray(b_hat, float)
-    big_gamma = np.asarray(gamma_ij, float) + gamma * np.eye(len(b))
-    inverse = np.linalg.inv(big_gamma)
-    return RosenbrockTableau(float(gamma), alpha @ inverse, np.tril(-inverse, -1), alpha.sum(axis=1),
-                             big_gamma.sum(axis=1), b @ inverse, (b - b_hat) @ inverse)
-
-
-# ROS34PW2 (J. Rang and L. Angermann, "New Rosenbrock W-methods of order 3 for partial
-# differential algebraic equations of index 1", BIT Numer. Math. 45, 761 (2005)): order 3(2),
-# 4 stages, gamma = 0.435866521508459, stiffly accurate, L-stable (with W = J), and a W-method:
-# its order conditions hold for any matrix W in place of J.
-_ROS34PW2 = _from_standard(
-    4.3586652150845900e-01,
-    alpha=((0.0, 0.0, 0.0, 0.0),
-           (8.7173304301691801e-01, 0.0, 0.0, 0.0),
-           (8.4457060015369423e-01, -1.1299064236484185e-01, 0.0, 0.0),
-           (0.0, 0.0, 1.0, 0.0)),
-    gamma_ij=((0.0, 0.0, 0.0, 0.0),
-              (-8.7173304301691801e-01, 0.0, 0.0, 0.0),
-              (-9.0338057013044082e-01, 5.4180672388095326e-02, 0.0, 0.0),
-              (2.4212380706095346e-01, -1.2232505839045147e+00, 5.4526025533510214e-01, 0.0)),
-    b=(2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00, 4.3586652150845900e-01),
-    b_hat=(3.7810903145819369e-01, -9.6042292212423178e-02, 0.5, 2.1793326075422950e-01),
-)
-
-
 class AbstractRosenbrock(dfx.AbstractAdaptiveSolver):
     """A stiffly accurate Rosenbrock method on an ``ODETerm`` (see the module docstring).
 
