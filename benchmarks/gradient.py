@@ -50,7 +50,6 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository root
 
-import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 import ehl_jax  # noqa: E402

@@ -7,7 +7,6 @@ under tmp_path; the file cache's own checks run in a fresh process too.
 from __future__ import annotations
 
 import ast
-import importlib.util
 import json
 import os
 import shutil
