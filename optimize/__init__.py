@@ -61,9 +61,9 @@ _LAZY = {
     "from_name": ("objectives", "from_name"),
     "default_scene": ("scene", "default_scene"),
     "soft_scene": ("scene", "soft_scene"),
-    "RobustRanges": ("robust", "RobustRanges"),
-    "parse_ranges": ("robust", "parse_ranges"),
-    "robustness_check": ("robust", "robustness_check"),
+    "RobustRanges": ("ranges", "RobustRanges"),
+    "parse_ranges": ("ranges", "parse_ranges"),
+    "robustness_check": ("robustness", "robustness_check"),
     "run_robust": ("robust", "run_robust"),
 }
 
@@ -90,5 +90,7 @@ if TYPE_CHECKING:
     from .family import TwoPowerDesign, value_and_grad_family
     from .loop import History, make_optimizer, numerics, resume, run
     from .objectives import Evaluation, Objective, bubble, combined, contact, from_name
-    from .robust import RobustRanges, parse_ranges, robustness_check, run_robust
+    from .ranges import RobustRanges, parse_ranges
+    from .robust import run_robust
+    from .robustness import robustness_check
     from .scene import default_scene, soft_scene

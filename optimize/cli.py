@@ -522,7 +522,7 @@ def _prepare(args) -> None:
 def main(argv=None) -> int:
     try:
         args = _parse_args(argv)
-        from .robust import check_arguments
+        from .robustness import check_arguments
 
         robust = check_arguments(args)
     except UsageError as exc:
@@ -577,7 +577,7 @@ def main(argv=None) -> int:
                               gtol=args.gtol, ctol=args.ctol, max_retries=args.max_retries, grid=grid, config=config,
                               out=args.out, plots=not args.no_plots, outputs=outputs, robust=robust,
                               accuracy=_accuracy(args))
-        from .robust import after_run
+        from .robustness import after_run
 
         after_run(history, args)
     except (ValueError, OSError) as exc:  # OSError: the run folder could not be written

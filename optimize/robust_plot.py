@@ -1,5 +1,5 @@
 """robustness.png: the objective quantity and the exact peak pressure of the final design over
-the samples of the robustness check (optimize.robust), the design point marked."""
+the samples of the robustness check (optimize.robustness), the design point marked."""
 
 from __future__ import annotations
 

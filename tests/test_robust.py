@@ -1,4 +1,4 @@
-"""Robust design and the robustness check (optimize.robust): the ranges' parsing and refusals
+"""Robust design and the robustness check (optimize.ranges, optimize.robust, optimize.robustness): the ranges' parsing and refusals
 (ValueError in the API, one error line and exit 2 in the CLI), a tiny epigraph design on a coarse
 grid whose worst case bounds every sample and whose best.json records the ranges, and the
 robustness check of a fixed design against independent ehl_jax.simulate runs at its samples."""
@@ -21,16 +21,9 @@ from optimize.design import PowerLawDesign
 from optimize.lagrangian import Point, Settings, State, make_optimizer, solve
 from optimize.loop import History, numerics
 from optimize.problem import Constraint, Problem
-from optimize.robust import (
-    FRAGILE_RATIO,
-    RobustProblem,
-    _epigraph_design_class,
-    _spread,
-    after_run,
-    default_ranges,
-    parse_ranges,
-    robustness_check,
-)
+from optimize.ranges import FRAGILE_RATIO, default_ranges, parse_ranges
+from optimize.robust import RobustProblem, _epigraph_design_class
+from optimize.robustness import _spread, after_run, robustness_check
 
 
 def _cli(argv):
