@@ -10,9 +10,9 @@ Design spaces (design.py), objectives (objectives.py, minimised), the loop (loop
 command line ``ehl-optimize`` (cli.py).
 """
 
-import ehl_jax  # noqa: F401  (light: its names load on use; float64 is the caller's, ehl_jax.enable_float64)
 from typing import TYPE_CHECKING
 
+import ehl_jax  # noqa: F401  (light: its names load on use; float64 is the caller's, ehl_jax.enable_float64)
 
 __all__ = [
     "Evaluation",
@@ -85,8 +85,7 @@ def __dir__():
 
 
 if TYPE_CHECKING:
-    from .design import PowerLawDesign, normalised_k
-    from .design import AbstractDesign
+    from .design import AbstractDesign, PowerLawDesign, normalised_k
     from .family import TwoPowerDesign, value_and_grad_family
     from .loop import History, make_optimizer, numerics, resume, run
     from .objectives import Evaluation, Objective, bubble, combined, contact, from_name

@@ -33,6 +33,7 @@ import numpy as np
 from .exact import block as exact_block
 from .lagrangian import Point
 
+
 @eqx.filter_jit
 def _held_height(design, scene, r, z, x):
     """f(r; x)/z - 1 and its gradient in x, compiled once per design and scene structure (done

@@ -5,6 +5,7 @@ parser, ``--help`` and usage errors import no JAX).
   one ``error:`` line and returns 2) instead of exiting, and which refuses ``--flag=--``;
 - the flag groups: ``add_tolerance_flags`` (--uniform, --rtol, --atol, the same defaults in both
   commands) and ``add_process_flags`` (--no-cache, --cores);
+- ``load_config``: the fields of a ``--config`` file (JSON or TOML) as the parser's defaults;
 - ``exit_now``: the scripts' exit without the interpreter's teardown.
 The process set-up the flags ask for is ``ehl_jax.cli._process``.
 """
@@ -12,11 +13,14 @@ The process set-up the flags ask for is ``ehl_jax.cli._process``.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
+import tomllib
+from pathlib import Path
 
 __all__ = ["CACHE_HELP", "CORES_HELP", "Parser", "UsageError", "add_process_flags", "add_tolerance_flags",
-           "exit_now", "usage_error"]
+           "exit_now", "load_config", "usage_error"]
 
 CACHE_HELP = (
     "compilation cache: compiled programs are kept in a folder (EHL_JAX_CACHE_DIR, default "
@@ -91,3 +95,29 @@ def exit_now(code: int) -> None:
     if any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread()):
         sys.exit(code)
     os._exit(code)
+
+
+def load_config(path: str, parser) -> dict:
+    """The fields of a JSON or TOML file (``--config``), as defaults for ``parser``: each key a
+    flag's name (dashes or underscores); ValueError naming the file for an unreadable file,
+    invalid JSON/TOML, a top level that is not a table, or an unknown field."""
+    try:
+        text = Path(path).read_bytes()
+    except OSError as exc:
+        raise ValueError(f"--config {path}: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text.decode()) if path.endswith(".toml") else json.loads(text)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ValueError(f"--config {path}: not valid {'TOML' if path.endswith('.toml') else 'JSON'} ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"--config {path}: the top level must be a table of fields")
+    known = {a.dest for a in parser._actions} - {"help", "config"}
+    out = {}
+    for key, value in data.items():
+        dest = key.replace("-", "_").lstrip("_")
+        if dest not in known:
+            raise ValueError(f"--config {path}: unknown field {key!r}")
+        if dest == "vary" and isinstance(value, list):
+            value = ",".join(value)
+        out[dest] = value
+    return out
