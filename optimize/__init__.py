@@ -51,7 +51,7 @@ _LAZY = {
     "make_optimizer": ("loop", "make_optimizer"),
     "numerics": ("loop", "numerics"),
     "resume": ("loop", "resume"),
-    "run": ("loop", "run"),
+    "run": ("api", "run"),
     "Evaluation": ("objectives", "Evaluation"),
     "Objective": ("objectives", "Objective"),
     "bubble": ("objectives", "bubble"),
@@ -85,9 +85,10 @@ def __dir__():
 
 
 if TYPE_CHECKING:
+    from .api import run
     from .design import AbstractDesign, PowerLawDesign, normalised_k
     from .family import TwoPowerDesign, value_and_grad_family
-    from .loop import History, make_optimizer, numerics, resume, run
+    from .loop import History, make_optimizer, numerics, resume
     from .objectives import Evaluation, Objective, bubble, combined, contact, from_name
     from .ranges import RobustRanges, parse_ranges
     from .robust import run_robust

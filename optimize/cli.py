@@ -63,7 +63,6 @@ DEFAULT_OUT = "runs/optimize"
 from optimize.arguments import _describe, _profile_kind, _scene, _setup, _shape, _validity  # noqa: E402, F401
 
 
-
 def _add_robust_arguments(group) -> None:
     """The flags of robust design and of the robustness check (an argparse group)."""
     group.add_argument("--robust", default=None, metavar="RANGES",
@@ -222,7 +221,8 @@ def main(argv=None) -> int:
         _prepare(args)
         import ehl_jax
 
-        from .loop import Outputs, exact_line, grid_line, resume, run
+        from .api import run
+        from .loop import Outputs, exact_line, grid_line, resume
 
         outputs = Outputs(cross_check=args.cross_check, verify_cells=None if args.no_verify else args.verify_cells,
                           sensitivity=not args.no_sensitivity, plots=not args.no_plots)

@@ -29,7 +29,7 @@ import numpy as np
 
 from ehl_jax import normalised_k
 
-__all__ = ["AbstractDesign", "PowerLawDesign", "normalised_k", "PHYSICAL_NAMES", "design_from_dict"]
+__all__ = ["AbstractDesign", "PowerLawDesign", "normalised_k", "PHYSICAL_NAMES"]
 
 # names of the physical design values, as the Scene and ehl_jax.value_and_grad spell them
 PHYSICAL_NAMES = ("n", "k", "approach_speed")
@@ -99,22 +99,6 @@ class AbstractDesign(eqx.Module):
 
     @abc.abstractmethod
     def to_dict(self) -> dict: ...
-
-
-def design_from_dict(data: dict) -> AbstractDesign:
-    """The design of a saved ``to_dict``."""
-    family = data.get("family", "power_law")
-    if family == "power_law":
-        return PowerLawDesign.from_dict(data)
-    if family == "two_power":
-        from .family import TwoPowerDesign  # noqa: PLC0415 (family imports this module)
-
-        return TwoPowerDesign.from_dict(data)
-    if family == "bernstein":
-        from .bernstein import BernsteinDesign  # noqa: PLC0415
-
-        return BernsteinDesign.from_dict(data)
-    raise ValueError(f"design family={family!r}: allowed are power_law, two_power, bernstein")
 
 
 class PowerLawDesign(AbstractDesign):

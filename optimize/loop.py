@@ -41,7 +41,6 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -59,8 +58,9 @@ from ehl_jax.io import (
     versions,
 )
 
-from ._names import AD_MODES, DEFAULT_ACCURACY, REVERSE_FROM
-from .design import AbstractDesign, design_from_dict
+from ._names import AD_MODES, DEFAULT_ACCURACY, REVERSE_FROM  # noqa: F401  (the loop's settings)
+from .design import AbstractDesign
+from .designs import design_from_dict
 from .finish import (  # noqa: F401  (re-exported: the loop's outputs)
     Outputs,
     _finish,
@@ -82,6 +82,7 @@ from .lagrangian import (
     make_optimizer,
     solve,
 )
+from .numerics import numerics  # noqa: F401  (re-exported)
 from .objectives import Objective
 from .problem import HOLDS, Constraint, Problem
 
@@ -121,28 +122,6 @@ class History:
     @property
     def infeasible(self) -> bool:
         return self.stop_reason.startswith("infeasible")
-
-
-def numerics(n_cells: int = 100, clustered: bool = True, rtol: float | None = None, atol: float | None = None,
-             mode: str = "forward", parameters: int | None = None):
-    """(GridConfig, SolverConfig) of the loop; modest default grid (100 cells).
-
-    mode: the AD mode of the gradients, "forward" (diffrax ForwardMode: one tangent a design
-    parameter), "reverse" (RecursiveCheckpointAdjoint: one backward pass for all) or "auto":
-    reverse from ``REVERSE_FROM`` parameters on (``parameters``). Measured at 64-100 cells
-    (benchmarks/design_cost.py): forward mode is the cheaper for the 3 power-law parameters (20
-    against 43 ms at 64 cells), reverse mode for 16 and 48 Bernstein weights (1.6-1.7x and 4.5-5x
-    cheaper)."""
-    if not isinstance(n_cells, int) or n_cells < 16:
-        raise ValueError(f"n_cells={n_cells!r}: need an integer >= 16")
-    if mode not in AD_MODES:
-        raise ValueError(f"mode={mode!r}: choose one of {', '.join(AD_MODES)}")
-    if mode == "auto":
-        mode = "reverse" if parameters is not None and parameters >= REVERSE_FROM else "forward"
-    tol = {k: v for k, v in (("rtol", rtol), ("atol", atol)) if v is not None}
-    adjoint = diffrax.ForwardMode() if mode == "forward" else diffrax.RecursiveCheckpointAdjoint()
-    config = ehl_jax.SolverConfig(adjoint=adjoint, **tol)
-    return ehl_jax.GridConfig(n_cells=n_cells, clustered=clustered), config
 
 
 def design_grid(scene, accuracy: float = DEFAULT_ACCURACY) -> dict:
@@ -381,6 +360,7 @@ def check_settings(optimizer: str, learning_rate, steps, inner_steps, max_retrie
     make_optimizer(optimizer, learning_rate)
     return DEFAULT_LEARNING_RATE[optimizer] if learning_rate is None else learning_rate
 
+
 def run(
     design: AbstractDesign,
     objective: Objective,
@@ -403,7 +383,6 @@ def run(
     plots: bool = True,
     log: Callable[[str], None] | None = print,
     outputs: "Outputs | None" = None,
-    robust=None,
     accuracy: float | None = None,
 ) -> History:
     """Minimise ``objective`` over ``design`` from the design of ``scene``, under ``constraints``
@@ -421,19 +400,9 @@ def run(
     default: none of them, profile.csv and ``plots``). Returns the History. Before iterating,
     an objective that says nothing at the start (``exact.check_informative``: a contact area of
     ~0 far from contact, no bubble) is refused (ValueError with the numbers and the remedy); a
-    run whose |J| or |grad J| grows without bound stops "diverged". robust: ranges of scene fields
-    (``robust.RobustRanges`` or "V=0.08:0.12,..."): minimise the worst case over their samples
-    instead (``robust.run_robust``), on the same design grid.
+    run whose |J| or |grad J| grows without bound stops "diverged". Robust design over ranges of
+    scene fields: ``optimize.run(..., robust=RANGES)`` (api.py) or ``robust.run_robust``.
     """
-    if robust is not None:
-        from .robust import run_robust
-
-        if grid is None:
-            grid = _design_grid(scene, None, accuracy)[0]
-        return run_robust(design, objective, scene, robust, optimizer, constraints=constraints, hold=hold,
-                          hold_radius=hold_radius, learning_rate=learning_rate, steps=steps, inner_steps=inner_steps,
-                          ftol=ftol, gtol=gtol, ctol=ctol, max_retries=max_retries, grid=grid, config=config, out=out,
-                          plots=plots, log=log, outputs=outputs)
     lr = check_settings(optimizer, learning_rate, steps, inner_steps, max_retries, ftol, gtol, ctol)
     log = log or (lambda s: None)
     started = time.perf_counter()

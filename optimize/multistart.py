@@ -75,7 +75,7 @@ def run_task(task: Task) -> dict:
 
     import ehl_jax
 
-    from .design import design_from_dict
+    from .designs import design_from_dict
     from .loop import best_kkt, run
 
     design, scene = with_start(design_from_dict(task.design), task.scene, task.x0)

@@ -91,7 +91,7 @@ def verify(problem, x, run_values: dict, cells: int = VERIFY_CELLS, rtol: float 
     the exact observables (optimize.exact, SI) against the design grid's ``run_exact``: one
     line in "warnings" for each that differs by more than ``exact.VERIFY_WARN`` (5 %)."""
     from .exact import VERIFY_WARN, block, floors, relative_differences
-    from .loop import numerics
+    from .numerics import numerics
 
     grid, config = numerics(cells, True, rtol, rtol)
     scene = problem.design.scene(np.asarray(x, float), problem.scene)

@@ -202,7 +202,8 @@ def robust_problem(design, objective, scene, ranges: RobustRanges, constraints=(
     """(RobustProblem, the calibrated objective): one Problem per sample of ``ranges``."""
     import ehl_jax
 
-    from .loop import numerics, problem_of
+    from .loop import problem_of
+    from .numerics import numerics
     from .problem import Problem
 
     if "approach_speed" in ranges.fields and "approach_speed" in design.names:

@@ -170,7 +170,7 @@ def robustness_check(design_or_history, scene=None, ranges=None, *, objective=No
     build, base, objective, constraints, grid, config, params = _subject(design_or_history, scene, objective,
                                                                          constraints, grid, config)
     if grid is None or config is None:
-        from .loop import numerics
+        from .numerics import numerics
 
         g, c = numerics()
         grid, config = grid or g, config or c

@@ -131,3 +131,46 @@ def test_reynolds_summation_by_parts(seed):
     dissipation = dissipation_rate(grid, stokes, gap, gap_out, pressure)
     assert float(dissipation) > 0
     assert float(power) == pytest.approx(-float(dissipation), rel=1e-12)
+
+
+def _module_imports(path: Path, module: str, modules: set[str]) -> set[str]:
+    """The project modules ``module`` imports anywhere (inside functions too, not under
+    ``if TYPE_CHECKING``), its own parent packages left out."""
+    tree = ast.parse(path.read_text())
+    typing_only = {id(sub) for node in ast.walk(tree)
+                   if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+                   for sub in ast.walk(node)}
+    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+    out = set()
+    for node in ast.walk(tree):
+        if id(node) in typing_only or not isinstance(node, (ast.Import, ast.ImportFrom)):
+            continue
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        else:
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                base = ".".join(parts + ([node.module] if node.module else []))
+            names = [base] + [f"{base}.{a.name}" for a in node.names]
+        out |= {n for n in names if n in modules and not module.startswith(n + ".") and n != module}
+    return out
+
+
+def test_no_import_circle():
+    """No module reaches itself through imports (lazy ones included): the house has no arrow
+    running back up, even inside functions."""
+    files = {_module_name(p): p for p in _project_files()}
+    graph = {m: _module_imports(p, m, set(files)) for m, p in files.items()}
+    circles = []
+    for start in graph:
+        stack, seen = [(start, (start,))], set()
+        while stack:
+            node, path = stack.pop()
+            for nxt in graph[node]:
+                if nxt == start:
+                    circles.append(" -> ".join((*path, start)))
+                elif nxt not in seen:
+                    seen.add(nxt)
+                    stack.append((nxt, (*path, nxt)))
+    assert not circles, "\n".join(sorted(set(circles))[:20])

@@ -63,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_gradient(sub)
     _add_reproduce(sub)
     _add_sweep(sub)
-    _add_warmup(sub)
+    _add_warmup(sub, build_parser)
     return parser
 
 

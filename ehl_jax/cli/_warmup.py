@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 import time
@@ -12,7 +13,9 @@ from ._sweep import _float_list
 WARMUP_TARGETS = ("simulate", "gradient", "bounce", "optimize")
 
 
-def _add_warmup(sub) -> None:
+def _add_warmup(sub, build_parser) -> None:
+    """The warmup command; ``build_parser``: the parser of every command (``_main``), whose
+    commands it runs once each."""
     p = sub.add_parser(
         "warmup",
         help="compile the default configurations into the compilation cache ahead of time",
@@ -28,7 +31,7 @@ def _add_warmup(sub) -> None:
     p.add_argument("--only", default=",".join(WARMUP_TARGETS), metavar="LIST",
                    help=f"which of {','.join(WARMUP_TARGETS)} (default all)")
     p.add_argument("--cores", default=None, metavar="N", help=CORES_HELP)
-    p.set_defaults(func=_cmd_warmup, no_cache=False)
+    p.set_defaults(func=functools.partial(_cmd_warmup, build_parser=build_parser), no_cache=False)
 
 
 def _format_bytes(n: int) -> str:
@@ -39,7 +42,7 @@ def _format_bytes(n: int) -> str:
     return f"{n} B"
 
 
-def _cmd_warmup(args) -> int:
+def _cmd_warmup(args, build_parser) -> int:
     import contextlib
     import io
     import tempfile
@@ -84,8 +87,6 @@ def _cmd_warmup(args) -> int:
                     if rc:
                         print(run.stdout + run.stderr, file=sys.stderr)
                 else:
-                    from ._main import build_parser  # (the parser of every command)
-
                     sub_args = build_parser().parse_args([*argv, "--out", f"{tmp}/{i}"])
                     rc = sub_args.func(sub_args)
             print(f"  {label:<36} {time.perf_counter() - start:6.1f} s" + ("" if rc == 0 else f"  (exit {rc})"),

@@ -1,11 +1,10 @@
 """Files of runs: result.json and result.npz, gradient.json, settings, and the figures."""
 
-from ._files import _jsonable as jsonable
 from ._files import (
     SCALAR_FIELDS,
     atomic_dir,
-    check_writable_dir,
     bounce_to_dict,
+    check_writable_dir,
     config_to_dict,
     result_to_dict,
     scales_to_dict,
@@ -15,6 +14,7 @@ from ._files import (
     write_gradient,
     write_result,
 )
+from ._json import _jsonable as jsonable
 from ._plots import plot_bounce, plot_summary
 from ._profile_table import read_profile_csv
 from ._settings import (

@@ -14,7 +14,6 @@ from __future__ import annotations
 import contextlib
 import importlib.metadata
 import json
-import math
 import os
 import platform
 import shutil
@@ -24,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .._results import BOUNCE_FIELDS, SCALAR_FIELDS, SimulationResult
+from ._json import _jsonable
 
 __all__ = [
     "SCALAR_FIELDS",
@@ -55,27 +55,6 @@ _SERIES_FIELDS = (
     "pressure",
     "gap",
 )
-
-
-def _jsonable(value):
-    """Plain JSON types; non-finite floats become None, arrays become (nested) lists."""
-    if value is None or isinstance(value, (bool, str)):
-        return value
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (int, np.integer)) and not isinstance(value, np.bool_):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, Path):
-        return str(value)
-    array = np.asarray(value)
-    if array.ndim == 0:
-        number = float(array)
-        return number if math.isfinite(number) else None
-    return [_jsonable(v) for v in array.tolist()]
 
 
 def _version(distribution: str, module: str | None = None) -> str | None:

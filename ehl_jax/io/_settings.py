@@ -19,7 +19,7 @@ import numpy as np
 import ehl_jax
 from ehl_jax._simulate import SOLVER_NAMES
 
-from ._files import _jsonable
+from ._json import _jsonable
 
 __all__ = ["grid_to_dict", "grid_from_dict", "config_to_settings", "config_from_settings", "scene_to_settings",
            "scene_from_settings", "profile_to_dict", "profile_from_dict"]

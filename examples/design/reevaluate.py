@@ -8,7 +8,7 @@
     python examples/design/reevaluate.py --part roundtrip [--roundtrip-design L --roundtrip-dir D]
     PYTHONPATH=. python examples/design/reevaluate.py --part imports   # this checkout's packages against the JSON
 
-Loads each design from its run folder (config.json and best.json: ``optimize.design.design_from_dict``)
+Loads each design from its run folder (config.json and best.json: ``optimize.designs.design_from_dict``)
 or from p3.json and p2's power_law_400.json, and simulates it forward (``ehl_jax.simulate``) on
 each grid at rtol = atol = --rtol. Every run records the exact observables (the sealed volume
 ``bubble_volume_physical``, r_rim, r_seal, h_min, h_seal, seal_excess, neck_tie, the exact and
@@ -38,7 +38,7 @@ import common
 import ehl_jax
 import optimize
 from ehl_jax._smooth import contact_area, smooth_contact_area
-from optimize.design import design_from_dict
+from optimize.designs import design_from_dict
 from optimize.loop import numerics
 
 P1_DESIGNS = {  # label: run folder under docs/design/p1

@@ -1,0 +1,35 @@
+"""The design loop's grid and solver configuration (``numerics``): the cells, the tolerances and
+the AD mode of the gradients (below the loop, the outputs and the robustness check, which all
+build their runs with it)."""
+
+from __future__ import annotations
+
+import diffrax
+
+import ehl_jax
+
+from ._names import AD_MODES, REVERSE_FROM
+
+__all__ = ["numerics"]
+
+
+def numerics(n_cells: int = 100, clustered: bool = True, rtol: float | None = None, atol: float | None = None,
+             mode: str = "forward", parameters: int | None = None):
+    """(GridConfig, SolverConfig) of the loop; modest default grid (100 cells).
+
+    mode: the AD mode of the gradients, "forward" (diffrax ForwardMode: one tangent a design
+    parameter), "reverse" (RecursiveCheckpointAdjoint: one backward pass for all) or "auto":
+    reverse from ``REVERSE_FROM`` parameters on (``parameters``). Measured at 64-100 cells
+    (benchmarks/design_cost.py): forward mode is the cheaper for the 3 power-law parameters (20
+    against 43 ms at 64 cells), reverse mode for 16 and 48 Bernstein weights (1.6-1.7x and 4.5-5x
+    cheaper)."""
+    if not isinstance(n_cells, int) or n_cells < 16:
+        raise ValueError(f"n_cells={n_cells!r}: need an integer >= 16")
+    if mode not in AD_MODES:
+        raise ValueError(f"mode={mode!r}: choose one of {', '.join(AD_MODES)}")
+    if mode == "auto":
+        mode = "reverse" if parameters is not None and parameters >= REVERSE_FROM else "forward"
+    tol = {k: v for k, v in (("rtol", rtol), ("atol", atol)) if v is not None}
+    adjoint = diffrax.ForwardMode() if mode == "forward" else diffrax.RecursiveCheckpointAdjoint()
+    config = ehl_jax.SolverConfig(adjoint=adjoint, **tol)
+    return ehl_jax.GridConfig(n_cells=n_cells, clustered=clustered), config
