@@ -4,13 +4,20 @@ loop does not import robust design, which is built on it."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from . import loop
+
+if TYPE_CHECKING:
+    import ehl_jax
+
+    from .ranges import RobustRanges
 
 __all__ = ["run"]
 
 
-def run(design, objective, scene, optimizer: str = "adam", *, robust=None, accuracy: float | None = None,
-        grid=None, **options) -> loop.History:
+def run(design, objective, scene, optimizer: str = "adam", *, robust: RobustRanges | str | None = None,
+        accuracy: float | None = None, grid: ehl_jax.GridConfig | None = None, **options) -> loop.History:
     """Minimise ``objective`` over ``design`` (``loop.run``: its arguments in ``options``).
 
     Args:

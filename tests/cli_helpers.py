@@ -1,4 +1,5 @@
-"""Shared helpers of the CLI tests: run cli.main in-process, read JSON that must hold no NaN."""
+"""Shared helpers of the CLI tests: run cli.main (and ehl-optimize's main) in-process, read JSON that
+must hold no NaN."""
 
 import contextlib
 import io
@@ -23,3 +24,22 @@ def run_cli(argv):
     with contextlib.redirect_stdout(out):
         code = main(argv)
     return code, out.getvalue()
+
+
+# flags after which ehl-optimize runs its robustness check because the test is about it
+_CHECKED = ("--robust", "--check-ranges")
+
+
+def run_optimize(argv, *, robustness_check: bool = False):
+    """ehl-optimize's main in-process: (exit code, stdout, stderr). The robustness check after the
+    run (15-30 s of compile and runs) is skipped unless ``robustness_check`` or the argv asks for
+    it (--robust, --check-ranges): tests/test_robust.py checks it end to end."""
+    from optimize.cli import main as optimize_main
+
+    argv = list(argv)
+    if not robustness_check and not any(a.split("=")[0] in _CHECKED for a in argv):
+        argv.append("--no-robustness-check")
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = optimize_main(argv)
+    return code, out.getvalue(), err.getvalue()

@@ -5,7 +5,13 @@ import pytest
 import references as ref
 
 from ehl_jax import _kernel as kernel
-from ehl_jax.studies.baseline import BaselineConfig, baseline_model, nodal_bubble_volume, nodal_kernel, simulate_baseline
+from ehl_jax.studies.baseline import (
+    BaselineConfig,
+    baseline_model,
+    nodal_bubble_volume,
+    nodal_kernel,
+    simulate_baseline,
+)
 
 # ehl_jax.simulate_dimensionless(2.0, 1000.0) on its default configuration (clustered grid of
 # 200 cells, Kvaerno5 at rtol = atol = 1e-5). Against a converged run (800 cells, rtol 1e-7)

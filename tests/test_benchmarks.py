@@ -58,8 +58,9 @@ def _load(name):
 
 
 # quick presets over about a minute on the 2-core machine (step_profile: 13 s, over the default suite's
-# time budget): in the slow run (pytest -m slow)
-SLOW = {"rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "bounce_energy",
+# time budget; speed_accuracy 34 s, gradient_sweep 22 s, convergence 18 s on one core): in the slow
+# run (pytest -m slow)
+SLOW = {"speed_accuracy", "gradient_sweep", "convergence", "rosenbrock", "restitution", "gradient", "gradient_fd_table", "auto_resolution", "bounce_energy",
         "gradient_solvers", "cost", "executor", "stability", "forward",
         "cold_start", "neck_resolution", "peak_resolution", "film_models", "chord", "film_choice", "design_cost",
         "step_profile"}

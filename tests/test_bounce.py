@@ -4,13 +4,12 @@ capture at low St, the rigid outer-film tail, stops, gradients of e, and bad inp
 import diffrax as dfx
 import numpy as np
 import pytest
+from cli_helpers import SCENE, SCENE_FLAGS, run_cli, strict_json
+from references import hertz_contact_time, rigid_paraboloid_tail
 
 import ehl_jax
 from ehl_jax import GridConfig, SolverConfig
 from ehl_jax._discretise import discretise
-
-from cli_helpers import SCENE, SCENE_FLAGS, run_cli, strict_json
-from references import hertz_contact_time, rigid_paraboloid_tail
 
 GRID = GridConfig(n_cells=64)  # one compiled bounce for the whole module
 

@@ -5,9 +5,9 @@ import math
 import equinox as eqx
 import numpy as np
 import pytest
+from cli_helpers import SCENE, SCENE_FLAGS, run_cli, strict_json
 
 import ehl_jax
-from cli_helpers import SCENE, SCENE_FLAGS, run_cli, strict_json
 from ehl_jax.cli import main
 from ehl_jax.io import result_to_dict, write_result
 

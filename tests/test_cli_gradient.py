@@ -3,12 +3,12 @@
 import math
 
 import pytest
+from cli_helpers import SCENE, SCENE_FLAGS, run_cli, strict_json
 
 import ehl_jax
 import ehl_jax._gradients
-from cli_helpers import SCENE, SCENE_FLAGS, run_cli, strict_json
-from ehl_jax.cli import main
 from ehl_jax._discretise import default_rim_width, dry_rim_radius
+from ehl_jax.cli import main
 
 # a tight solve, so that the central differences (step 1e-4 relative) are not swamped by
 # solver noise: at rtol = atol = 1e-8 the AD/FD agreement measured 6e-6 (n) and 6e-5 (St)

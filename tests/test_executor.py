@@ -315,6 +315,7 @@ def test_cli_rejects_bad_physical_sweeps(flags, message, tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow  # 32 s on one core: a vmapped compile in each worker (tests/test_sweep.py checks vmap = serial)
 def test_vmapped_batches_inside_the_workers_agree_with_the_serial_loop(executor, serial, tmp_path, capsys):
     """--batch-size with a cluster: tasks of 4 scenes, each one vmapped solve in a worker. The
     batch is the same method as the unbatched solve but not the same floating-point program:

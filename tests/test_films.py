@@ -6,13 +6,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from references import slip_squeeze_force
 
 import ehl_jax
 from ehl_jax import CavitatingFilm, GasFilm, GridConfig, IncompressibleFilm
-from ehl_jax._films import checked_film, cavitating_film, gas_film
+from ehl_jax._films import cavitating_film, checked_film, gas_film
 from ehl_jax._reynolds import face_conductance, face_gaps, face_pressure_jumps, flux_divergence
-
-from references import slip_squeeze_force
 
 # the grid of test_bounce and test_profiles: the incompressible approach and bounce compile once per session
 GRID = GridConfig(n_cells=64)

@@ -1,16 +1,14 @@
 """The optimize package: the loop lowers the objective, keeps the bounds, rejects failing
 steps, resumes a run folder; the CLI runs and refuses bad input."""
 
-import contextlib
-import io
 import json
 
 import numpy as np
 import pytest
+from cli_helpers import run_optimize
 
 import ehl_jax
 import optimize
-from optimize.cli import main
 from optimize.objectives import Evaluation
 
 R = 7.1e-3
@@ -128,10 +126,7 @@ def test_lbfgs_lowers_objective_with_sufficient_decrease():
 
 
 def _cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv)
-    return code, out.getvalue(), err.getvalue()
+    return run_optimize(argv)
 
 
 def test_cli_runs_and_config(tmp_path):

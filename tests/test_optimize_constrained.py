@@ -3,17 +3,15 @@ analytic problem, an active bound is reported as active with the sign of its mul
 constraints parse or are refused by name, value_and_grad_many equals value_and_grad, and one
 CLI run with a constraint writes its KKT record (32 cells)."""
 
-import contextlib
-import io
 import json
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from cli_helpers import run_optimize
 
 import ehl_jax
 from ehl_jax.io import read_profile_csv
-from optimize.cli import main
 from optimize.lagrangian import Point, Settings, State, make_optimizer, solve
 from optimize.problem import parse_constraint
 
@@ -98,10 +96,7 @@ def test_value_and_grad_many_equals_single_calls():
 
 
 def _cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv)
-    return code, out.getvalue(), err.getvalue()
+    return run_optimize(argv)
 
 
 # the one power-law CLI program of this module: 32 cells, p_peak read beside the bubble volume

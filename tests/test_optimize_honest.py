@@ -3,29 +3,24 @@ smooth objective, the fine re-run warns where an exact one moved by more than 5 
 that says nothing at the start is refused (exit 2) with the numbers and the remedy, a run that
 grows without bound stops "diverged" (exit 1), and the design grid follows --accuracy."""
 
-import contextlib
-import io
 import json
 import math
 import types
 
 import numpy as np
 import pytest
+from cli_helpers import run_optimize
 
 import ehl_jax
 import optimize
 from optimize import lagrangian
-from optimize.cli import main
 from optimize.exact import EXACT_FIELDS, SMOOTH_FIELDS, block, check_informative
 from optimize.lagrangian import Point, Settings, State, make_optimizer, solve
 from optimize.objectives import Evaluation
 
 
 def _cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv)
-    return code, out.getvalue(), err.getvalue()
+    return run_optimize(argv)
 
 
 def _calibrated(objective, threshold=1e-7):

@@ -3,19 +3,17 @@ analytic problem with its multiplier; a free-form (Bernstein) run end to end on 
 its KKT numbers, and its sensitivity map dJ/df(r), pushed through the profile's dependence on
 the weights, gives back the optimiser's own gradient; profile.csv reproduces the design."""
 
-import contextlib
 import dataclasses
-import io
 import json
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from cli_helpers import run_optimize
 
 from ehl_jax.io import read_profile_csv
 from optimize.bernstein import BernsteinDesign
-from optimize.cli import main
 from optimize.crosscheck import compare, slsqp
 from optimize.lagrangian import Point
 
@@ -58,10 +56,7 @@ def test_slsqp_reaches_known_kkt_point_with_its_multiplier():
 
 
 def _cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv)
-    return code, out.getvalue(), err.getvalue()
+    return run_optimize(argv)
 
 
 def _bernstein_run(tmp_path, *extra):

@@ -7,9 +7,9 @@ import diffrax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from cli_helpers import run_cli
 
 import ehl_jax
-from cli_helpers import run_cli
 
 R = 7.1e-3
 MATERIAL = dict(approach_speed=0.05, mass=1.7e-3, e_star=1.4e6, viscosity=1.81e-5)

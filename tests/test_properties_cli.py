@@ -11,10 +11,10 @@ import io
 import math
 
 import pytest
+from cli_helpers import SCENE_FLAGS, strict_json
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cli_helpers import SCENE_FLAGS, strict_json
 from ehl_jax.cli import main as ehl_jax_main
 from optimize.cli import main as optimize_main
 

@@ -25,9 +25,9 @@ import numpy as np
 import pytest
 
 import ehl_jax
-from ehl_jax.cli import main
 from ehl_jax._dynamics import gap, split_state
 from ehl_jax._sweep import TABLE_FIELDS, solve_batch, solve_independent, stack, sweep
+from ehl_jax.cli import main
 
 # the three-part grid (no axis part for the cone): the step counts above were measured on it, and the
 # axis part's fine cells take the cone at N = 32 past 97 steps to its contact
