@@ -90,6 +90,7 @@ def test_table_ending_inside_the_contact_is_refused():
         ehl_jax.simulate(scene, grid=GRID)
 
 
+@pytest.mark.slow  # 38 s on one core; the family gradient runs in the default suite (test_optimize_family.py)
 def test_two_power_profile_through_the_public_gradient():
     """TwoPower is differentiated by value_and_grad like any profile; forward and reverse
     mode agree (the same derivative, two ways)."""
