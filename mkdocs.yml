@@ -13,6 +13,7 @@ theme:
 
 nav:
   - Home: index.md
+  - Guide: guide.md
   - Model: model.md
   - Validation: validation.md
   - Benchmarks: benchmarks.md

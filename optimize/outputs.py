@@ -103,7 +103,8 @@ def verify(problem, x, run_values: dict, cells: int = VERIFY_CELLS, rtol: float 
     for key, value in fine.items():
         ref = run_values.get(key)
         ok = ref is not None and math.isfinite(value) and math.isfinite(ref)
-        rel[key] = abs(value - ref) / max(abs(value), 1e-300) if ok else None
+        # relative to the larger of the two: 1 (not 1e299) when the fine run's value is 0
+        rel[key] = abs(value - ref) / max(abs(value), abs(ref), 1e-300) if ok else None
     exact = block(ev.exact, scene)["exact"]
     run_exact = dict(run_exact or {})
     exact_rel = relative_differences(exact, run_exact, floors(scene))
