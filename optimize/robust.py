@@ -21,10 +21,8 @@ import math
 import numpy as np
 
 from .ranges import RobustRanges, _sample_text, parse_ranges
-from .robustness import robustness_check  # noqa: F401  (re-exported)
 
-__all__ = ["RobustProblem", "RobustRanges", "parse_ranges", "robust_problem", "robust_record", "robustness_check",
-           "run_robust"]
+__all__ = ["RobustProblem", "RobustRanges", "parse_ranges", "robust_problem", "robust_record", "run_robust"]
 
 # --- the epigraph problem ---------------------------------------------------------------------
 _CLASSES: dict = {}

@@ -12,7 +12,8 @@ import math
 import sys
 
 from . import _scene_args
-from ._scene_args import _add_cache_flag, _add_film, _add_numerics, _add_point
+from ._common import add_process_flags
+from ._scene_args import _add_film, _add_numerics, _add_point
 
 __all__ = ["add_bounce", "cmd_bounce"]
 
@@ -135,5 +136,5 @@ def add_bounce(sub) -> None:
                         "to meet it (docs/model.md section 21); for n < 4/3 without --body-radius, warn when "
                         "1.5 x R_out moves e by more than this")
     p.add_argument("--out", default="bounce-out", metavar="DIR", help="output folder (default bounce-out)")
-    _add_cache_flag(p)
+    add_process_flags(p)
     p.set_defaults(func=cmd_bounce)

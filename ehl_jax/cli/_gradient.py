@@ -12,10 +12,10 @@ from ehl_jax._names import (
 )
 from ehl_jax._names import OBJECTIVE_NAMES as OBJECTIVES
 
+from ._common import add_process_flags
 from ._scene_args import (
     _NEEDED,
     DEFAULT_STOKES,
-    _add_cache_flag,
     _add_numerics,
     _add_point,
     _configs,
@@ -93,7 +93,7 @@ def _add_gradient(sub) -> None:
         metavar="DIR",
         help=f"output folder (default {DEFAULT_GRADIENT_OUT})",
     )
-    _add_cache_flag(p)
+    add_process_flags(p)
     p.set_defaults(func=_cmd_gradient)
 
 

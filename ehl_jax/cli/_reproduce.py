@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from ._common import add_process_flags
 from ._scene_args import (
-    _add_cache_flag,
     _out,
 )
 
@@ -19,7 +19,7 @@ def _add_reproduce(sub) -> None:
     )
     p.add_argument("--quick", action="store_true", help="coarse preset (CI): 64 cells, short baseline, 4-point sweep")
     p.add_argument("--out", default="reproduce", metavar="DIR", help="output folder (default reproduce)")
-    _add_cache_flag(p)
+    add_process_flags(p)
     p.set_defaults(func=_cmd_reproduce)
 
 

@@ -18,7 +18,6 @@ from ehl_jax._names import (
 )
 
 from ._common import (
-    add_process_flags,
     add_tolerance_flags,
 )
 
@@ -109,10 +108,6 @@ def _add_film(p) -> None:
                            "--film gas; without --film the chooser picks it)")
     film.add_argument("--force", action="store_true",
                       help="run a scene whose solid inertia phi^(6/5) exceeds 1 (refused otherwise)")
-
-
-def _add_cache_flag(p) -> None:
-    add_process_flags(p)
 
 
 def _exponent(args) -> float:

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+from ._common import add_process_flags
 from ._scene_args import (
     DEFAULT_GRID,
     DEFAULT_STOKES,
-    _add_cache_flag,
     _add_film,
     _add_numerics,
     _add_point,
@@ -46,7 +46,7 @@ def _add_simulate(sub) -> None:
                           "otherwise; with --grid, a warning when the grid is coarser than the rule asks; with "
                           "--fluid and no --film, the film model is chosen to meet it (default 0.01; section 21)")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output folder (default {DEFAULT_OUT})")
-    _add_cache_flag(p)
+    add_process_flags(p)
     p.set_defaults(func=_cmd_simulate)
 
 

@@ -8,8 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+from ._common import add_process_flags
 from ._scene_args import (
-    _add_cache_flag,
     _add_numerics,
     _configs,
     _fmt,
@@ -65,7 +65,7 @@ def _add_sweep(sub) -> None:
                      help="scenes per vmapped solve (default all; implies --batch); with --workers or --scheduler, "
                           "tasks of B scenes solved as one vmapped batch inside each worker (for accelerators)")
     p.add_argument("--out", default="runs/sweep", metavar="DIR", help="output folder (default runs/sweep)")
-    _add_cache_flag(p)
+    add_process_flags(p)
     p.set_defaults(func=_cmd_sweep)
 
 
