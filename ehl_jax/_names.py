@@ -14,6 +14,9 @@ __all__ = [
     "FILM_NAMES",
     "FLUID_NAMES",
     "KNUDSEN_VALID_MAX",
+    "LARGE_GRID",
+    "LARGE_GRID_MAX_STEPS",
+    "MAX_STEPS",
     "MESH_DEFAULTS",
     "OBJECTIVE_NAMES",
     "PHI_LIMIT",
@@ -24,6 +27,10 @@ __all__ = [
     "TIP_FILES",
 ]
 
+# the solver's step limit per solve (ehl_jax.SolverConfig.max_steps), and the limit that
+# ehl_jax.auto_resolution and the command lines give a grid of more than LARGE_GRID cells
+MAX_STEPS = 4096
+LARGE_GRID, LARGE_GRID_MAX_STEPS = 400, 16384
 # the solvers that a run may name (ehl_jax._simulate.solver_from_name); rodas4 is the default
 SOLVER_NAMES = ("kvaerno5", "kvaerno3", "implicit_euler", "rodas4", "rodas5p")
 # the end-state quantities that the gradients and the design loop may name (ehl_jax._objectives.OBJECTIVES)

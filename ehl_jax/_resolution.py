@@ -29,6 +29,7 @@ import equinox as eqx
 
 from ._checks import check_exponent, check_positive
 from ._model.discretise import GridConfig
+from ._names import LARGE_GRID, LARGE_GRID_MAX_STEPS, MAX_STEPS
 from ._operators import dry_contact as dry_contact
 from ._results import SimulationResult
 from ._simulate import simulate_dimensionless
@@ -83,7 +84,7 @@ def auto_resolution(n, stokes, accuracy: float = 0.01) -> tuple[GridConfig, Solv
     cells = int(8 * math.ceil(min(800.0, max(32.0, cells)) / 8))
     tol = min(1e-6, max(1e-7, accuracy / 30.0))
     return GridConfig(n_cells=cells), SolverConfig(
-        rtol=tol, atol=tol, max_steps=16384 if cells > 400 else 4096
+        rtol=tol, atol=tol, max_steps=LARGE_GRID_MAX_STEPS if cells > LARGE_GRID else MAX_STEPS
     )
 
 

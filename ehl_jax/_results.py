@@ -496,7 +496,7 @@ _BOUNCE_MESSAGES = {
     "(or the stop time came before rebound onset)",
     Status.contact: "the gap closed (contact) before the body could leave the film: the film model has no "
     "solid contact to bounce from",
-    Status.max_steps: "max_steps reached in the bounce; raise SolverConfig.max_steps",
+    Status.max_steps: "max_steps reached in the bounce; raise SolverConfig.max_steps (ehl-jax: --max-steps)",
 }
 
 
@@ -550,11 +550,13 @@ def build_bounce(
     ok = status in BOUNCE_SUCCESSES
     if not ok:
         fields = {name: float("nan") for name in fields}
-    message = _BOUNCE_MESSAGES.get(status, status.message)
+    approach = Status(int(trajectory.approach.status))
+    # where the approach did not reach rebound onset, its own status says why (the bounce never ran)
+    message = _BOUNCE_MESSAGES.get(status, status.message) if approach is Status.rebound else approach.message
     if status is Status.failed:
         message += f"; diffrax: {solver_message(trajectory.solver_result)}"
-    if Status(int(trajectory.approach.status)) is not Status.rebound:
-        message = f"the approach ended in {Status(int(trajectory.approach.status)).name}: {message}"
+    if approach is not Status.rebound:
+        message = f"the approach ended in {approach.name}: {message}"
     physical = None
     if scales is not None and ok:
         physical = fields["min_pressure"] * float(scales.pressure)

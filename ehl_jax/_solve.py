@@ -29,6 +29,7 @@ from ._model.dynamics import (
     vector_field,
 )
 from ._model.jacobian import EHLJacobian, GapGuard
+from ._names import MAX_STEPS
 from ._operators.profiles import PowerLaw
 from ._solver.bracketed import BracketedNewton
 from ._solver.chord import StructuredChord
@@ -140,7 +141,7 @@ class SolverConfig(eqx.Module):
     atol: float = 1e-6
     dt0: float = 1e-4
     dtmin: float = 1e-12
-    max_steps: int = eqx.field(static=True, default=4096)
+    max_steps: int = eqx.field(static=True, default=MAX_STEPS)
     initial_position: float = 1.0
     t_max: float = 30.0
     contact_floor: float = 1e-5

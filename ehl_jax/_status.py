@@ -59,7 +59,7 @@ class Status(enum.IntEnum):
 STATUS_MESSAGES = {
     Status.rebound: "rebound onset: V reached 0",
     Status.contact: "contact: the minimum gap reached the contact floor before rebound",
-    Status.max_steps: "max_steps reached before rebound; raise SolverConfig.max_steps",
+    Status.max_steps: "max_steps reached before rebound; raise SolverConfig.max_steps (ehl-jax: --max-steps)",
     Status.failed: "the solver failed (step-size collapse below dtmin or an internal error)",
     Status.max_time: "t_max reached before rebound; raise SolverConfig.t_max",
     Status.negative_gap: "a negative gap appeared in the solution",

@@ -265,6 +265,16 @@ def _check_loop(args) -> None:
         raise ValueError("--workers: runs the starts or levels in parallel; give --starts K > 1 or --pareto")
 
 
+def _max_steps(args, cells: int) -> int:
+    """--max-steps, checked; when not given, the single-run commands' default for ``cells``."""
+    from ehl_jax._checks import check_count
+    from ehl_jax._names import LARGE_GRID, LARGE_GRID_MAX_STEPS, MAX_STEPS
+
+    if args.max_steps is not None:
+        return check_count("--max-steps", args.max_steps)
+    return LARGE_GRID_MAX_STEPS if cells > LARGE_GRID else MAX_STEPS
+
+
 def _setup(args):
     import diffrax
 
@@ -304,6 +314,7 @@ def _setup(args):
         args.ad_mode,
         len(design.names),
         solver=args.solver,
+        max_steps=_max_steps(args, choice["cells"]),
     )
     forward = isinstance(config.adjoint, diffrax.ForwardMode)
     check_memory(grid.n_cells, parameters=len(design.names) if forward else 0, name="--grid")

@@ -7,6 +7,7 @@ from __future__ import annotations
 import diffrax
 
 import ehl_jax
+from ehl_jax._checks import check_count
 
 from ._names import AD_MODES, REVERSE_FROM
 
@@ -21,6 +22,7 @@ def numerics(
     mode: str = "forward",
     parameters: int | None = None,
     solver: str | None = None,
+    max_steps: int | None = None,
 ):
     """(GridConfig, SolverConfig) of the design loop; a modest default grid (docs/model.md#design-loop).
 
@@ -36,13 +38,16 @@ def numerics(
             (docs/benchmarks.md, Design iteration cost).
         parameters: the design parameters, for ``mode="auto"``.
         solver: a name of ``ehl_jax.solver_from_name`` (default Rodas4).
+        max_steps: the solver's step limit per solve (an integer >= 1; None: ``SolverConfig``'s
+            default).
 
     Returns:
         (tuple[GridConfig, SolverConfig]): the grid and the solver configuration.
 
     Raises:
         ValueError: naming the parameter, if ``n_cells`` is not an integer >= 16, ``mode`` is not
-            one of ``AD_MODES``, or ``solver`` is not a solver's name.
+            one of ``AD_MODES``, ``solver`` is not a solver's name, or ``max_steps`` is not an
+            integer >= 1.
     """
     if not isinstance(n_cells, int) or n_cells < 16:
         raise ValueError(f"n_cells={n_cells!r}: need an integer >= 16")
@@ -54,5 +59,7 @@ def numerics(
     adjoint = diffrax.ForwardMode() if mode == "forward" else diffrax.RecursiveCheckpointAdjoint()
     if solver is not None:
         tol["solver"] = ehl_jax.solver_from_name(solver)
+    if max_steps is not None:
+        tol["max_steps"] = check_count("max_steps", max_steps)
     config = ehl_jax.SolverConfig(adjoint=adjoint, **tol)
     return ehl_jax.GridConfig(n_cells=n_cells, clustered=clustered), config

@@ -5,7 +5,7 @@
   --eta, --density, --poisson, --body-radius); ``sweep`` takes lists for --n, --stokes and --V;
 - ``add_film_flags``: the fluid and film model (--fluid, --film, --ambient-pressure,
   --mean-free-path, --cavitation-pressure, --slip, --force);
-- ``add_numerics_flags``: --grid, --solver, --uniform, --rtol, --atol, --accuracy;
+- ``add_numerics_flags``: --grid, --solver, --uniform, --rtol, --atol, --max-steps, --accuracy;
 - ``add_run_flags``: --config, --out and the process flags (--no-cache, --cores);
 - ``flags_of`` and ``write_flags``: the effective flags of a run, written to its folder as
   config.json, which ``--config`` reads back.
@@ -21,7 +21,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ehl_jax._names import FILM_NAMES, FLUID_NAMES, SCENE_DEFAULTS, SLIP_MODELS, SOLVER_NAMES
+from ehl_jax._names import (
+    FILM_NAMES,
+    FLUID_NAMES,
+    LARGE_GRID,
+    LARGE_GRID_MAX_STEPS,
+    MAX_STEPS,
+    SCENE_DEFAULTS,
+    SLIP_MODELS,
+    SOLVER_NAMES,
+)
 
 from ._common import add_process_flags, add_tolerance_flags
 
@@ -60,6 +69,7 @@ COMMON_FLAGS = (
     "--uniform",
     "--rtol",
     "--atol",
+    "--max-steps",
     "--accuracy",
     "--config",
     "--out",
@@ -262,8 +272,8 @@ def add_film_flags(p, kind: str = "point") -> None:
 
 
 def add_numerics_flags(p, kind: str = "point", *, accuracy: float | None = None, accuracy_help: str = ""):
-    """--grid, --solver, --uniform, --rtol, --atol and --accuracy (default ``accuracy``, what it
-    does in this command ``accuracy_help``); returns the group for more options."""
+    """--grid, --solver, --uniform, --rtol, --atol, --max-steps and --accuracy (default ``accuracy``,
+    what it does in this command ``accuracy_help``); returns the group for more options."""
     num = p.add_argument_group("numerics")
     grid = (
         f"number of cells (default {DEFAULT_GRID})"
@@ -280,6 +290,14 @@ def add_numerics_flags(p, kind: str = "point", *, accuracy: float | None = None,
         help="solver (default rodas4, safe at rtol <= 1e-6; kvaerno5 is safe from 1e-4)",
     )
     add_tolerance_flags(num)
+    num.add_argument(
+        "--max-steps",
+        type=int,
+        default=None,
+        metavar="M",
+        help=f"the solver's step limit per solve (an integer >= 1; default {MAX_STEPS}, "
+        f"{LARGE_GRID_MAX_STEPS} above {LARGE_GRID} cells): a run that needs more ends 'max_steps'",
+    )
     said = "off" if accuracy is None else f"{accuracy:g}"
     num.add_argument(
         "--accuracy", type=float, default=accuracy, metavar="A", help=f"{accuracy_help} (default {said})"

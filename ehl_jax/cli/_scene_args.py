@@ -13,7 +13,15 @@ import warnings
 from pathlib import Path
 
 # the flags' names, one definition (ehl_jax._names)
-from ehl_jax._names import FILM_NAMES, FLUID_NAMES, SLIP_MODELS, SOLVER_NAMES  # noqa: F401
+from ehl_jax._names import (  # noqa: F401
+    FILM_NAMES,
+    FLUID_NAMES,
+    LARGE_GRID,
+    LARGE_GRID_MAX_STEPS,
+    MAX_STEPS,
+    SLIP_MODELS,
+    SOLVER_NAMES,
+)
 
 from ._flags import DEFAULT_GRID, DEFAULT_STOKES  # noqa: F401  (the commands' defaults)
 
@@ -290,9 +298,22 @@ def _configs(args, *, scenes: int = 1, parameters: int = 0):
     check_memory(args.grid, scenes=scenes, parameters=parameters, name="--grid")
     grid = ehl_jax.GridConfig(n_cells=args.grid, clustered=not args.uniform)
     tolerances = {name: getattr(args, name) for name in ("rtol", "atol") if getattr(args, name) is not None}
-    config = ehl_jax.SolverConfig(solver=ehl_jax.solver_from_name(args.solver), **tolerances)
+    config = ehl_jax.SolverConfig(
+        solver=ehl_jax.solver_from_name(args.solver), max_steps=_max_steps(args), **tolerances
+    )
     check_config(config)
     return grid, config
+
+
+def _max_steps(args) -> int:
+    """--max-steps, checked; when not given, ``MAX_STEPS`` or, above ``LARGE_GRID`` cells,
+    ``LARGE_GRID_MAX_STEPS`` (as ``ehl_jax.auto_resolution``)."""
+    from ehl_jax._checks import check_count
+
+    value = getattr(args, "max_steps", None)
+    if value is not None:
+        return check_count("--max-steps", value)
+    return LARGE_GRID_MAX_STEPS if args.grid > LARGE_GRID else MAX_STEPS
 
 
 def _out(args, resumable: tuple[str, ...] = ()) -> Path:

@@ -50,7 +50,6 @@ def _add_sweep(sub) -> None:
         metavar="N",
         help="the old spelling of --grid",
     )
-    num.add_argument("--max-steps", type=int, metavar="M", help="solver step limit per scene (default 4096)")
     run = p.add_argument_group("execution")
     run.add_argument(
         "--workers",
@@ -117,9 +116,7 @@ def _once(flag: str, values: list[float]) -> list[float]:
 
 def _sweep_inputs(args):
     """(exponents, Stokes numbers, grid, config) of ``ehl-jax sweep``; ValueError on bad input."""
-    import dataclasses
-
-    from ehl_jax._checks import check_config, check_count
+    from ehl_jax._checks import check_count
     from ehl_jax._sweep import check_exponents, check_stokes_numbers
 
     exponents = _once("--n", check_exponents(_float_list("--n", args.n), "--n"))
@@ -141,15 +138,11 @@ def _sweep_inputs(args):
                 _float_list("--stokes", "100,1000" if args.stokes is None else args.stokes), "--stokes"
             ),
         )
-    for flag, value in (("--batch-size", args.batch_size), ("--max-steps", args.max_steps)):
-        if value is not None:
-            check_count(flag, value)
+    if args.batch_size is not None:
+        check_count("--batch-size", args.batch_size)
     _check_execution(args)
     scenes = len(exponents) * len(stokes)
     grid, config = _configs(args, scenes=min(args.batch_size or scenes, scenes))
-    if args.max_steps is not None:
-        config = dataclasses.replace(config, max_steps=args.max_steps)
-        check_config(config)
     return exponents, stokes, grid, config
 
 

@@ -83,3 +83,17 @@ def test_optimize_failed_run_exits_1_with_its_stop_and_success_0(tmp_path):
     assert "error: infeasible: constraint p_peak<=1 cannot be met" in err
     code, text, err = run_optimize([*argv, "--steps", "1", "--out", str(tmp_path / "ok")])
     assert code == 0 and "stop: max_iterations" in text, err
+
+
+@pytest.mark.parametrize("command", ["simulate", "bounce"])
+def test_max_steps_flag_ends_the_run_at_its_limit_exit_1(tmp_path, command):
+    """--max-steps 8 on the 32-cell default scene (which needs about 60 accepted steps to rebound):
+    the run ends 'max_steps' with the remedy naming the flag, result.json says ok false, exit 1;
+    config.json records the limit."""
+    out = tmp_path / command
+    code, text, err = _run([command, "--grid", "32", "--max-steps", "8", "--out", str(out)])
+    assert code == 1, err
+    data = strict_json(out / "result.json")
+    assert data["ok"] is False and data["status"] == "max_steps", data["status"]
+    assert "--max-steps" in data["message"]
+    assert strict_json(out / "config.json")["max_steps"] == 8

@@ -49,6 +49,7 @@ SIMULATE_FLAGS = {
     "--rtol": UNIT_INTERVAL,
     "--atol": UNIT_INTERVAL,
     "--grid": _ints_below(16, huge=10**6),
+    "--max-steps": _ints_below(1),
 }
 PHYSICAL_FLAGS = {
     "--k": NOT_POSITIVE,
@@ -92,6 +93,7 @@ OPTIMIZE_FLAGS = {
     "--w-bubble": _text(st.floats(max_value=-1e-300, allow_nan=False, allow_infinity=False)),
     "--contact-threshold": NOT_POSITIVE,
     "--accuracy": _floats_outside(0.0, 1.0),
+    "--max-steps": _ints_below(1),
 }
 
 
