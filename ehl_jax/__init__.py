@@ -99,6 +99,7 @@ __all__ = [
     "solve_compiled",
     "solver_from_name",
     "sweep",
+    "tolerance_warnings",
     "traced_config",
     "uniform_grid",
     "value_and_grad",
@@ -206,6 +207,7 @@ _LAZY = {
     "power_law_forcing": ("_solve", "power_law_forcing"),
     "solve": ("_solve", "solve"),
     "solve_compiled": ("_solve", "solve_compiled"),
+    "tolerance_warnings": ("_solve", "tolerance_warnings"),
     "traced_config": ("_solve", "traced_config"),
     "Status": ("_status", "Status"),
     "SweepResult": ("_sweep", "SweepResult"),
@@ -293,6 +295,7 @@ if TYPE_CHECKING:
         power_law_forcing,
         solve,
         solve_compiled,
+        tolerance_warnings,
         traced_config,
     )
     from ._solver.chord import StructuredChord  # noqa: E402

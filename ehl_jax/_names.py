@@ -17,6 +17,8 @@ __all__ = [
     "LARGE_GRID",
     "LARGE_GRID_MAX_STEPS",
     "MAX_STEPS",
+    "TIGHT_RTOL",
+    "default_max_steps",
     "MESH_DEFAULTS",
     "OBJECTIVE_NAMES",
     "PHI_LIMIT",
@@ -31,6 +33,17 @@ __all__ = [
 # ehl_jax.auto_resolution and the command lines give a grid of more than LARGE_GRID cells
 MAX_STEPS = 4096
 LARGE_GRID, LARGE_GRID_MAX_STEPS = 400, 16384
+TIGHT_RTOL = 1e-8
+
+
+def default_max_steps(cells: int, rtol: float | None = None) -> int:
+    """The command lines' step limit: ``LARGE_GRID_MAX_STEPS`` above ``LARGE_GRID`` cells or below
+    rtol ``TIGHT_RTOL`` (the default solver needed 5232 accepted steps at rtol 1e-10 on a uniform
+    200-cell grid, docs/benchmarks.md, Tight tolerances), else ``MAX_STEPS``."""
+    tight = rtol is not None and rtol < TIGHT_RTOL
+    return LARGE_GRID_MAX_STEPS if cells > LARGE_GRID or tight else MAX_STEPS
+
+
 # the solvers that a run may name (ehl_jax._simulate.solver_from_name); rodas4 is the default
 SOLVER_NAMES = ("kvaerno5", "kvaerno3", "implicit_euler", "rodas4", "rodas5p")
 # the end-state quantities that the gradients and the design loop may name (ehl_jax._objectives.OBJECTIVES)

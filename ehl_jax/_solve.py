@@ -39,6 +39,7 @@ from ._types import Scalar, float64_array
 
 __all__ = [
     "solver_message",
+    "tolerance_warnings",
     "SolverConfig",
     "Trajectory",
     "default_solver",
@@ -160,6 +161,58 @@ class SolverConfig(eqx.Module):
         if self.save_times is not None:
             return jnp.asarray(self.save_times, dtype=jnp.float64)
         return jnp.linspace(0.0, self.initial_position + 4.0, 81)
+
+
+# the tolerances over which the solvers' status maps and step counts were measured
+# (docs/benchmarks.md, "Rosenbrock solvers" and "Tight tolerances"): (safe from, measured down to)
+_SAFE_RTOL = {"Rodas4": 1e-6, "Rodas5P": 1e-6, "Kvaerno5": 1e-4}
+TIGHTEST_MEASURED_RTOL = 1e-10
+TIGHTEST_MEASURED_ATOL = 1e-13
+
+
+def tolerance_warnings(config: SolverConfig) -> tuple[str, ...]:
+    """What a run's tolerances leave to chance, said before it starts (docs/model.md#solver).
+
+    Two ranges were measured: the status map (every scene of the stability map ends as the
+    reference does) holds for Rodas4 and Rodas5P at rtol <= 1e-6 and for Kvaerno5 at rtol <= 1e-4;
+    the step counts and errors were measured down to rtol = 1e-10 and atol = 1e-13
+    (docs/benchmarks.md, "Tight tolerances": Rodas4 needs 1456 accepted steps at 1e-10 on the
+    clustered 200-cell grid and 5232 on the uniform one at atol 1e-13, against the default
+    ``max_steps`` 4096).
+
+    Args:
+        config: the run's ``SolverConfig``.
+
+    Returns:
+        One sentence per doubt (empty when the tolerances are inside the measured ranges): rtol
+        above the solver's safe range, or rtol/atol below the measured range (then also whether
+        ``max_steps`` may be short).
+    """
+    out = []
+    name = type(config.solver).__name__
+    safe = _SAFE_RTOL.get(name)
+    rtol, atol = float(config.rtol), float(config.atol)
+    if safe is not None and rtol > safe:
+        others = [k for k, v in _SAFE_RTOL.items() if rtol <= v]
+        out.append(
+            f"rtol {rtol:g} is above {name}'s safe range (rtol <= {safe:g}; docs/benchmarks.md, Rosenbrock "
+            "solvers): some scenes of the status map end otherwise than at tighter tolerances"
+            + (f"; {', '.join(others)} is safe there" if others else "; no solver is safe there")
+        )
+    if rtol < TIGHTEST_MEASURED_RTOL or atol < TIGHTEST_MEASURED_ATOL:
+        out.append(
+            f"rtol {rtol:g}, atol {atol:g} are below the tolerances the solvers were measured at "
+            f"(rtol >= {TIGHTEST_MEASURED_RTOL:g}, atol >= {TIGHTEST_MEASURED_ATOL:g}; docs/benchmarks.md, "
+            "Tight tolerances): the accepted steps grow about 2x per decade of rtol and round-off in the "
+            f"stage solves bounds the accuracy; max_steps is {config.max_steps}"
+        )
+    elif rtol < 1e-8 and config.max_steps < 8192:
+        out.append(
+            f"rtol {rtol:g}: the default solver needed 1456 accepted steps at rtol 1e-10 on the clustered "
+            f"200-cell grid and 5232 on the uniform one (docs/benchmarks.md, Tight tolerances); max_steps is "
+            f"{config.max_steps}"
+        )
+    return tuple(out)
 
 
 class Trajectory(eqx.Module):

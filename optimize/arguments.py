@@ -266,13 +266,14 @@ def _check_loop(args) -> None:
 
 
 def _max_steps(args, cells: int) -> int:
-    """--max-steps, checked; when not given, the single-run commands' default for ``cells``."""
+    """--max-steps, checked; when not given, the single-run commands' default for ``cells`` and
+    --rtol (``ehl_jax._names.default_max_steps``)."""
     from ehl_jax._checks import check_count
-    from ehl_jax._names import LARGE_GRID, LARGE_GRID_MAX_STEPS, MAX_STEPS
+    from ehl_jax._names import default_max_steps
 
     if args.max_steps is not None:
         return check_count("--max-steps", args.max_steps)
-    return LARGE_GRID_MAX_STEPS if cells > LARGE_GRID else MAX_STEPS
+    return default_max_steps(cells, args.rtol)
 
 
 def _setup(args):

@@ -378,7 +378,7 @@ def main(argv=None) -> int:
                 print(_describe(scene))
                 line, warns = _validity(args, scene)
                 print(line)
-                for text in warns:
+                for text in (*warns, *ehl_jax.tolerance_warnings(config)):
                     print(f"warning: {text}", file=sys.stderr)
                 if _profile_kind(args)[0] == "two-power":
                     start = design.to_physical(design.initial(scene), scene)

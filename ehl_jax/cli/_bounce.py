@@ -130,7 +130,8 @@ def cmd_bounce(args) -> int:
     spec = _scene_args._film(args, scene, bounce=True)
     film, fluid, choice = _scene_args.film_parts(spec)
     solid = _scene_args.check_solid(args, scene)
-    grid, config = _scene_args._configs(args)
+    notes: list[str] = []  # result.json's "warnings": every 'warning:' line of the run
+    grid, config = _scene_args._configs(args, notes=notes)
     stops = _stops(args)
     out = _scene_args._out(args)
     if not (math.isfinite(args.accuracy) and args.accuracy > 0):
@@ -149,7 +150,6 @@ def cmd_bounce(args) -> int:
         "(first run compiles, ~15-25 s)",
         flush=True,
     )
-    notes: list[str] = []  # result.json's "warnings": every 'warning:' line of the run
     result, wall_s = _scene_args._run_scene(scene, n, stokes, grid, config, film=film, notes=notes, **stops)
     record = _scene_args.film_record(result, spec)
     print(printable(_summary(result, wall_s)))

@@ -184,7 +184,7 @@ def _cmd_gradient(args) -> int:
         explicit = args.grid is not None
         args.grid = DEFAULT_GRID if args.grid is None else args.grid
         _resolve_accuracy(args, n_at, st_at, explicit, notes)
-    grid, config = _configs(args, parameters=len(wrt) if args.mode == "forward" else 0)
+    grid, config = _configs(args, parameters=len(wrt) if args.mode == "forward" else 0, notes=notes)
     out = _out(args)
     adjoint = diffrax.ForwardMode() if args.mode == "forward" else diffrax.RecursiveCheckpointAdjoint()
     config = eqx.tree_at(lambda c: c.adjoint, config, adjoint)

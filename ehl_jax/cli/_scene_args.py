@@ -16,11 +16,9 @@ from pathlib import Path
 from ehl_jax._names import (  # noqa: F401
     FILM_NAMES,
     FLUID_NAMES,
-    LARGE_GRID,
-    LARGE_GRID_MAX_STEPS,
-    MAX_STEPS,
     SLIP_MODELS,
     SOLVER_NAMES,
+    default_max_steps,
 )
 
 from ._flags import DEFAULT_GRID, DEFAULT_STOKES  # noqa: F401  (the commands' defaults)
@@ -287,9 +285,10 @@ def validity_lines(record: dict, choice, solid, notes: list | None = None) -> st
     return "\n".join(lines)
 
 
-def _configs(args, *, scenes: int = 1, parameters: int = 0):
+def _configs(args, *, scenes: int = 1, parameters: int = 0, notes: list | None = None):
     """(GridConfig, SolverConfig) of the numerics flags, checked (``ehl_jax._checks``): the grid
-    against the memory for ``scenes`` runs at once with ``parameters`` forward-mode tangents."""
+    against the memory for ``scenes`` runs at once with ``parameters`` forward-mode tangents; a
+    'warning:' line (``warn``, into ``notes``) for each of ``ehl_jax.tolerance_warnings``."""
     import ehl_jax
     from ehl_jax._checks import check_config, check_count, check_memory
 
@@ -302,18 +301,20 @@ def _configs(args, *, scenes: int = 1, parameters: int = 0):
         solver=ehl_jax.solver_from_name(args.solver), max_steps=_max_steps(args), **tolerances
     )
     check_config(config)
+    for text in ehl_jax.tolerance_warnings(config):
+        warn(text, notes)
     return grid, config
 
 
 def _max_steps(args) -> int:
-    """--max-steps, checked; when not given, ``MAX_STEPS`` or, above ``LARGE_GRID`` cells,
-    ``LARGE_GRID_MAX_STEPS`` (as ``ehl_jax.auto_resolution``)."""
+    """--max-steps, checked; when not given, ``ehl_jax._names.default_max_steps`` of the grid and
+    rtol."""
     from ehl_jax._checks import check_count
 
     value = getattr(args, "max_steps", None)
     if value is not None:
         return check_count("--max-steps", value)
-    return LARGE_GRID_MAX_STEPS if args.grid > LARGE_GRID else MAX_STEPS
+    return default_max_steps(args.grid, args.rtol)
 
 
 def _out(args, resumable: tuple[str, ...] = ()) -> Path:

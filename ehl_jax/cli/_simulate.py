@@ -131,7 +131,7 @@ def _cmd_simulate(args) -> int:
     notes: list[str] = []  # result.json's "warnings": every 'warning:' line of the run
     if args.accuracy is not None:
         _resolve_accuracy(args, n, stokes, explicit_grid, notes)
-    grid, config = _configs(args)
+    grid, config = _configs(args, notes=notes)
     out = _out(args)
     print(
         f"compiling and running n={n:g}, St={stokes:.6g}, N={grid.n_cells} (first run compiles, ~5-10 s)",

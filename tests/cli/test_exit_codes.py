@@ -97,3 +97,16 @@ def test_max_steps_flag_ends_the_run_at_its_limit_exit_1(tmp_path, command):
     assert data["ok"] is False and data["status"] == "max_steps", data["status"]
     assert "--max-steps" in data["message"]
     assert strict_json(out / "config.json")["max_steps"] == 8
+
+
+def test_tolerance_below_the_measured_range_is_warned_before_the_run_and_recorded(tmp_path):
+    """--rtol 1e-11: the warning is printed and kept in result.json, with the step limit of the run
+    (--max-steps 5, which also ends it early: exit 1)."""
+    out = tmp_path / "tight"
+    argv = ["simulate", "--grid", "32", "--rtol", "1e-11", "--atol", "1e-11", "--max-steps", "5"]
+    code, text, err = _run([*argv, "--out", str(out)])
+    assert code == 1, err
+    printed = [line.removeprefix("warning: ") for line in err.splitlines() if line.startswith("warning: ")]
+    assert printed and "below the tolerances the solvers were measured at" in printed[0]
+    assert "max_steps is 5" in printed[0]
+    assert strict_json(out / "result.json")["warnings"][0] == printed[0]
