@@ -15,7 +15,9 @@ from the start of the run (the definition of fixed-time peers; status ``stopped`
 Both solves save every accepted step. Between two steps D, V and the dissipated energy W are
 interpolated by cubic Hermite polynomials with their exact derivatives from the vector field
 (dD/dt = V), so that the contact start and end (D through 0), the peak rebound velocity and
-the energy split are located to the solver's accuracy, not to a step. Everything is
+the energy split are located to the solver's accuracy, not to a step; the cells' pressures
+p = G^-1 u, linear in u, are cubics between the steps too, and their lowest value is located
+the same way. Everything is
 jax.numpy: e and the other bounce observables are differentiable through both solves and
 their events.
 """
@@ -129,7 +131,10 @@ class BounceObservables(eqx.Module):
             0 if never.
         t_contact_start: when D fell through 0 [T] (NaN without contact).
         t_contact_end: when D rose back through 0, or the end if it did not [T] (NaN without contact).
-        min_pressure: the lowest pressure over the bounce's accepted steps (suction < 0) [P].
+        min_pressure: the lowest cell pressure of the bounce, from rebound onset to the end
+            (suction < 0) [P]: located between the accepted steps, on each cell's cubic Hermite
+            interpolant of p = G^-1 u (every film model: the state is u, and p is never clipped;
+            a cavitating film's pressure may pass below p_c, by a few delta).
         energy_approach: the energy dissipated up to V = 0.
         energy_contact: the energy dissipated from there to the end of contact.
         energy_tail: the energy dissipated after it.
@@ -428,9 +433,85 @@ def _energy_error(steps: _Steps, model: Discretisation, forcing: Forcing):
     return jnp.max(jnp.where(steps.valid, jnp.abs(totals - 0.5), 0.0)) / 0.5
 
 
-def _min_pressure(steps: _Steps, model: Discretisation):
-    lowest = jax.vmap(lambda y: jnp.min(pressure(split_state(y), model)))(steps.states)
-    return jnp.min(jnp.where(steps.valid, lowest, jnp.inf))
+def _hermite_minimum(p0, p1, m0, m1):
+    """The minimum over s in [0, 1] of the cubic Hermite polynomial with end values p0, p1 and end
+    slopes (in s) m0, m1, elementwise (docs/model.md#bounce).
+
+    The cubic's slope is the quadratic a s^2 + b s + c with a = 6 p0 + 3 m0 - 6 p1 + 3 m1,
+    b = -6 p0 - 4 m0 + 6 p1 - 2 m1, c = m0 (as in ``_peak``); its roots q / a and c / q,
+    q = -(b + sign(b) sqrt(b^2 - 4 a c)) / 2 (no cancellation), are clipped to [0, 1] and the
+    cubic's values there compared with the ends. Every candidate is a value of the cubic on
+    [0, 1], so one that is no root (complex roots: the real part; a root outside: clipped to an
+    end) never undercuts the minimum, and no mask is needed. A root whose denominator is below
+    1e-12 of the other coefficients lies beyond 1e6 and is replaced by s = 0, so that neither the
+    values nor the derivatives meet an overflow.
+
+    Args:
+        p0, p1: the values at s = 0 and 1 (arrays of one shape).
+        m0, m1: the slopes d/ds there (dt times the time derivative).
+
+    Returns:
+        The minimum, of that shape; differentiable (at an interior minimum the slope vanishes, so
+        the root's own derivative does not enter).
+    """
+    a = 6 * p0 + 3 * m0 - 6 * p1 + 3 * m1
+    b = -6 * p0 - 4 * m0 + 6 * p1 - 2 * m1
+    c = m0
+    disc = b**2 - 4 * a * c
+    positive = disc > 0
+    root = jnp.where(positive, jnp.sqrt(jnp.where(positive, disc, 1.0)), 0.0)
+    q = -0.5 * (b + jnp.where(b >= 0, root, -root))
+    scale = 1e-12 * (jnp.abs(a) + jnp.abs(b) + jnp.abs(c))
+    a_ok, q_ok = jnp.abs(a) > scale, jnp.abs(q) > scale
+    s1 = jnp.where(a_ok, q / jnp.where(a_ok, a, 1.0), 0.0)
+    s2 = jnp.where(q_ok, c / jnp.where(q_ok, q, 1.0), 0.0)
+    inner = [_hermite(jnp.clip(s, 0.0, 1.0), p0, p1, m0, m1, 1.0) for s in (s1, s2)]
+    return jnp.minimum(jnp.minimum(p0, p1), jnp.minimum(*inner))
+
+
+def _state_rates(steps: _Steps, field, compressible: bool):
+    """dy/dt at every row of the steps (rows past the end: the start state's, or 0).
+
+    The incompressible field is O(N) per state after G^-1 u: vmapped over the rows (rows x N
+    memory). A compressible film's field solves an N x N system per state, and under vmap its
+    ``lax.cond`` between the intact and the compressible path would run both for every row, the
+    padding included (rows x N x N memory): it is mapped row by row instead, each row taking its
+    own branch and the rows past the end skipped.
+    """
+    if not compressible:
+        return jax.vmap(field)(steps.states)
+    return jax.lax.map(
+        lambda row: jax.lax.cond(row[1], field, jnp.zeros_like, row[0]), (steps.states, steps.valid)
+    )
+
+
+def _min_pressure(steps: _Steps, model: Discretisation, field, compressible: bool):
+    """The lowest cell pressure over the steps, located between them (docs/model.md#bounce).
+
+    p = G^-1 u is linear in u, and between two accepted steps u is the cubic Hermite interpolant
+    with the vector field's du/dt at both ends, so each cell's p_j(s), s in [0, 1], is the cubic
+    with end values (G^-1 u)_j and end slopes dt (G^-1 du/dt)_j: ``_hermite_minimum`` gives its
+    minimum on the step; the result is the least over all steps (both ends valid) and cells.
+    """
+    size = model.grid.size
+    ginv_t = model.kernel.inverse.T
+    rates = _state_rates(steps, field, compressible)
+    p = steps.states[:, :size] @ ginv_t
+    p_dot = rates[:, :size] @ ginv_t
+    dt = (steps.times[1:] - steps.times[:-1])[:, None]
+    both = steps.valid[:-1] & steps.valid[1:] & (dt[:, 0] > 0)
+    dt = jnp.where(both[:, None], dt, 0.0)
+    p0, p1, m0, m1 = p[:-1], p[1:], dt * p_dot[:-1], dt * p_dot[1:]
+    # the last row is the state at the end event, a point of the solver's own cubic inside its last
+    # step, off the stiff field's slow manifold: its field slope is no slope of the solution (the
+    # fast modes amplify the interpolation error). The last step takes the quadratic through p0, m0
+    # and p1 instead: the Hermite cubic with m1 = 2 (p1 - p0) - m0
+    last = jnp.arange(both.shape[0]) == jnp.sum(steps.valid) - 2
+    m1 = jnp.where(last[:, None], 2 * (p1 - p0) - m0, m1)
+    lowest = jnp.min(_hermite_minimum(p0, p1, m0, m1), axis=1)
+    # a lone valid row (a bounce of no step) still counts with its own pressure
+    sampled = jnp.min(jnp.where(steps.valid, jnp.min(p, axis=1), jnp.inf))
+    return jnp.minimum(jnp.min(jnp.where(both, lowest, jnp.inf)), sampled)
 
 
 _POSITION, _VELOCITY, _DISSIPATED = -3, -2, -1
@@ -443,8 +524,9 @@ def bounce_observables(
 
     Between accepted steps D, V and W are cubic Hermite interpolants with their exact derivatives
     from the vector field, so the contact start and end (D through 0), the peak rebound velocity
-    and the energy split are located to the solver's accuracy, not to a step. Differentiable
-    through both solves and their events.
+    and the energy split are located to the solver's accuracy, not to a step; so is the lowest
+    pressure, on each cell's cubic of p = G^-1 u between the steps. Differentiable through both
+    solves and their events.
 
     Args:
         trajectory: the approach and the bounce (``solve_bounce``).
@@ -499,7 +581,7 @@ def bounce_observables(
         contact_time=contact_time,
         t_contact_start=jnp.where(has_contact, t_down, jnp.nan),
         t_contact_end=t_contact_end,
-        min_pressure=_min_pressure(bounce_steps, model),
+        min_pressure=_min_pressure(bounce_steps, model, field, forcing.film.compressible),
         energy_approach=w_rebound,
         energy_contact=w_contact_end - w_rebound,
         energy_tail=end.dissipated - w_contact_end,
