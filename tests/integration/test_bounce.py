@@ -288,3 +288,64 @@ def test_physical_restitution_gradient_matches_central_differences():
     )
     assert check.result.status == "separated"
     assert check.max_rel_diff < 1e-4  # measured 2.0e-5, 1.3e-5, 1.3e-5
+
+
+def test_min_pressure_is_located_between_steps_against_a_dense_resolve():
+    """The suction peak (n = 2, St = 100, 64 cells, the default Rodas4 at rtol = atol = 1e-6) sits
+    between two accepted steps. Dense re-solves of the two steps beside the sampled minimum, each from
+    its accepted start state (rtol = atol = 1e-12, 401 saved times per step), sample the true curve.
+    Sampling at the steps misses the minimum by p'' delta^2 / 2 (delta <= dt / 2 the distance to the
+    nearest step): O(dt^2), measured 8.3e-3. The located minimum of the steps' Hermite cubics is off by
+    the interpolation error O(dt^4) and the step's local error (the re-solve's offset from the
+    accepted end state, 1.9e-5): measured 3.4e-5 (dt = 1.9e-3; 1.9e-7 at rtol 1e-8, dt = 5.9e-4, the
+    dt^4 ratio). 2 % of the sampling error bounds it with margin at this dt; the offset, twice, and the
+    step's Hermite interpolation bound dt^4 max|p| / 384 (p from fourth differences of the
+    re-solve) bound it from the method's error terms."""
+    from ehl_jax._bounce import BounceStop, solve_bounce
+    from ehl_jax._model.dynamics import vector_field
+    from ehl_jax._results import _bounce_observables_compiled
+    from ehl_jax._simulate import _as_arrays, _forcing
+
+    stokes = 100.0
+    config = SolverConfig()
+    model = discretise(GRID, ehl_jax.PowerLaw(2.0), stokes)
+    forcing = _forcing(model, _as_arrays(ehl_jax.PowerLaw(2.0)), np.asarray(stokes), None, _as_arrays(None))
+    trajectory = solve_bounce(forcing, model, config, BounceStop())
+    located = float(_bounce_observables_compiled(trajectory, forcing, model).min_pressure)
+    times = np.asarray(trajectory.step_times)
+    valid = np.isfinite(times)
+    times = np.concatenate([[float(trajectory.approach.t_end)], times[valid]])
+    states = np.concatenate(
+        [np.asarray(trajectory.approach.end_state)[None], np.asarray(trajectory.step_states)[valid]]
+    )
+    ginv = np.asarray(model.kernel.inverse)
+    p = states[:, : GRID.n_cells] @ ginv.T
+    sampled = p.min()
+    k = int(np.argmin(p.min(axis=1)))
+    assert 0 < k < len(times) - 1  # inside the bounce, not at its ends
+    steps = []
+    for i in (k - 1, k):
+        dense_times = np.linspace(times[i], times[i + 1], 401)
+        sol = dfx.diffeqsolve(
+            dfx.ODETerm(vector_field),
+            config.solver,
+            times[i],
+            times[i + 1],
+            (times[i + 1] - times[i]) / 20,
+            states[i],
+            args=(forcing, model),
+            saveat=dfx.SaveAt(ts=dense_times),
+            stepsize_controller=dfx.PIDController(rtol=1e-12, atol=1e-12),
+            max_steps=100_000,
+        )
+        dense_p = np.asarray(sol.ys)[:, : GRID.n_cells] @ ginv.T
+        coarse = dense_p[::50]  # 9 points, h = dt / 8: fourth differences above the re-solve's noise
+        dt = times[i + 1] - times[i]
+        fourth = np.max(np.abs(np.diff(coarse, n=4, axis=0))) / (dt / 8) ** 4
+        offset = np.max(np.abs(dense_p[-1] - p[i + 1]))
+        steps.append((dense_p.min(), 2 * offset + dt**4 * fourth / 384))
+    dense, bound = min(steps)
+    assert located <= sampled  # the steps' own values are points of the cubics
+    assert sampled - dense > 1e-3  # the sampled minimum misses the peak: the check can fail
+    assert abs(located - dense) <= 0.02 * (sampled - dense)
+    assert abs(located - dense) <= bound
