@@ -502,12 +502,18 @@ def _min_pressure(steps: _Steps, model: Discretisation, field, compressible: boo
     both = steps.valid[:-1] & steps.valid[1:] & (dt[:, 0] > 0)
     dt = jnp.where(both[:, None], dt, 0.0)
     p0, p1, m0, m1 = p[:-1], p[1:], dt * p_dot[:-1], dt * p_dot[1:]
-    # the last row is the state at the end event, a point of the solver's own cubic inside its last
-    # step, off the stiff field's slow manifold: its field slope is no slope of the solution (the
-    # fast modes amplify the interpolation error). The last step takes the quadratic through p0, m0
-    # and p1 instead: the Hermite cubic with m1 = 2 (p1 - p0) - m0
-    last = jnp.arange(both.shape[0]) == jnp.sum(steps.valid) - 2
-    m1 = jnp.where(last[:, None], 2 * (p1 - p0) - m0, m1)
+    # the first row (rebound onset) and the last (the end event) are states at events, points of
+    # the solver's own cubic inside a step, off the stiff field's slow manifold: their field slope
+    # is no slope of the solution (the fast modes amplify the interpolation error; measured a dip
+    # of 36 P where the pressure is 1e-3, 200 cells). The first step takes the quadratic through
+    # p0, p1 and m1 (the Hermite cubic with m0 = 2 (p1 - p0) - m1), the last the one through p0,
+    # m0 and p1 (m1 = 2 (p1 - p0) - m0); a step that is both, the line
+    index = jnp.arange(both.shape[0])
+    first, last = (index == 0)[:, None], (index == jnp.sum(steps.valid) - 2)[:, None]
+    m0, m1 = (
+        jnp.where(first, jnp.where(last, p1 - p0, 2 * (p1 - p0) - m1), m0),
+        jnp.where(last, jnp.where(first, p1 - p0, 2 * (p1 - p0) - m0), m1),
+    )
     lowest = jnp.min(_hermite_minimum(p0, p1, m0, m1), axis=1)
     # a lone valid row (a bounce of no step) still counts with its own pressure
     sampled = jnp.min(jnp.where(steps.valid, jnp.min(p, axis=1), jnp.inf))
