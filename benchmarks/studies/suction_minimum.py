@@ -5,7 +5,7 @@ between the accepted steps (docs/model.md#bounce); before, it was the lowest pre
 accepted steps. For n = 2 at St = 100 and 1000 this study measures, per grid:
 
 1. the step-sampled minimum (the old value), the located one (the new) and a reference: dense
-   re-solves (rtol = atol = 1e-12, 401 saved times) of the two steps beside the sampled minimum,
+   re-solves (rtol = atol = 1e-12, 401 saved times) of the four steps around the sampled minimum,
    each from its accepted start state;
 2. where the peak sits (radius, time, cell and its width) against the grid's clustering (plateau
    over [0, r_rim], Lorentzian of half-width w at the rim) and the contact's end;
@@ -42,7 +42,7 @@ from ehl_jax._simulate import _as_arrays, _forcing  # noqa: E402
 N_EXP = 2.0
 GRIDS = {
     "default": {},
-    "axis 0.2": dict(axis_fraction=0.2),
+    "axis 0.2": dict(axis_fraction=0.2, axis_width=2e-3),
     "axis 0.2, core 0.02": dict(axis_fraction=0.2, axis_width=0.02),
 }
 FULL = dict(
@@ -81,7 +81,7 @@ def suction(stokes, cells, grid_name):
     p = states[:, :cells] @ ginv.T
     k = int(np.argmin(p.min(axis=1)))
     best = None
-    for i in (max(k - 1, 0), min(k, len(times) - 2)):
+    for i in range(max(k - 2, 0), min(k + 2, len(times) - 1)):
         ts = np.linspace(times[i], times[i + 1], 401)
         sol = dfx.diffeqsolve(
             dfx.ODETerm(vector_field),
@@ -236,7 +236,7 @@ def main(argv=None) -> int:
         "wall_s": time.perf_counter() - started,
         "notes": [
             "sampled: the lowest cell pressure at the accepted steps (the old min_pressure); located: the "
-            "new min_pressure; reference: dense re-solves (rtol = atol = 1e-12) of the two steps beside "
+            "new min_pressure; reference: dense re-solves (rtol = atol = 1e-12) of the four steps around "
             "the sampled minimum from their accepted start states, 401 saved times each",
             "Rodas4 at rtol = atol = 1e-6 (the default) for the suction rows",
         ],
