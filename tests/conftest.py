@@ -1,3 +1,4 @@
+import gc
 import os
 
 # One BLAS thread: the bundled OpenBLAS's 2-thread default stalls on a loaded 2-core machine.
@@ -37,3 +38,38 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 def default_runs():
     """The four shapes of the paper at St = 1000 on the default configuration, run once."""
     return {n: ehl_jax.simulate_dimensionless(n, 1000.0) for n in (1, 2, 3, 6)}
+
+
+def _count_lines(path) -> int | None:
+    try:
+        with open(path) as f:
+            return sum(1 for _ in f)
+    except OSError:  # not Linux
+        return None
+
+
+def _max_map_count() -> int:
+    try:
+        with open("/proc/sys/vm/max_map_count") as f:
+            return int(f.read())
+    except (OSError, ValueError):
+        return 65530
+
+
+_MAP_LIMIT = _max_map_count()
+
+
+@pytest.fixture(autouse=True)
+def _bounded_memory_maps():
+    """Drop JAX's compiled programs when the process holds half the kernel's memory-map limit.
+
+    Every compiled XLA CPU program keeps its code in memory maps (measured: 650-700 maps per
+    compiled simulation program), which stay while JAX caches the program; at vm.max_map_count
+    (65530 by default) the next compilation's mmap fails and XLA aborts the process (the slow suite
+    in one process died so after about 50 tests). Clearing the caches (jax.clear_caches) frees the
+    maps (3327 to 672 after four programs); programs compile again where needed."""
+    yield
+    count = _count_lines("/proc/self/maps")
+    if count is not None and count > _MAP_LIMIT // 2:
+        jax.clear_caches()
+        gc.collect()
