@@ -3,24 +3,29 @@
 On the clustered scene of ``tight_tolerance.py`` (n = 2.5, St = 300, the clustered grid of 200
 cells) the state at T0 is taken from an adaptive Rodas5P run at rtol = atol = 1e-13 from the
 impulsive start (p = u = 0, D = 1, V = -1, W = 0), and the interval [T0, T1] is integrated by
-the Rosenbrock solvers of ``ehl_jax._solver.rosenbrock`` (analytic Jacobian, no step guard):
+the Rosenbrock solvers of ``ehl_jax._solver.rosenbrock`` (analytic Jacobian, no step guard).
+Two intervals: [0.5, 1.0], the approach while the film is still thick (D from 0.50 to 0.002),
+and [2.0, 2.25], where the neck is thinnest before the rebound at t_end = 2.39 (the JSON keeps
+D, V and the minimum gap at both ends). On each:
 
     global   fixed steps, m = 10 ... 640 of h = (T1 - T0) / m: the error at T1 of u (max-norm,
              relative to max |u|) and of D against the adaptive Rodas5P reference over
-             [T0, T1] at 1e-13; observed orders from the last three halvings of h;
+             [T0, T1] at 1e-13; observed order: the slope over the last three halvings of h
+             whose errors lie above the reference's floor (below), and the order of each halving;
     local    one step of size h = (T1 - T0) / 2^j, j = 0 ... 8, from the T0 state: its local
              error |y1 - y(T0 + h)| (max-norm over the state), the embedded error estimate (the
              step's error output, U_s) and the error of the embedded solution y1 - U_s, against
              the reference over [T0, T0 + h]; orders are slopes of log error against log h
-             on the small-h half (j = 4 ... 8), beside the nominal ones (local error of order
-             p + 1, estimate of order p: Rodas4 5 and 4, Rodas5P 6 and 5).
+             on the small-h half (j = 4 ... 8, the points above the floor), beside the nominal
+             ones (local error of order p + 1, estimate of order p: Rodas4 5 and 4, Rodas5P 6
+             and 5).
 
-The reference's own accuracy is measured beside it: the same runs at rtol = atol = 1e-12 (the
-spread of the two is the floor under which an error is not resolved). Two checks rule out the
-other suspects of a low observed order: the analytic Jacobian against ``jax.jacfwd`` of the
-vector field at the T0 state (max relative difference), and that the field has no explicit
-t-dependence (f(t, y) bit-for-bit equal at two t, and t not read by any operation of the
-traced field, so the d_i h f_t terms of the stages are exactly zero).
+The reference's own accuracy is measured beside it: the same runs at rtol = atol = 1e-12; the
+spread of the two is the floor, and an error at or below it (or below 1e-13, rounding) is left
+out of the fits. Two checks rule out the other suspects of a low observed order: the analytic
+Jacobian against ``jax.jacfwd`` of the vector field at the T0 state (max relative difference),
+and that the field has no explicit t-dependence (f(t, y) bit-for-bit equal at two t, and t not
+read by any operation of the traced field, so the d_i h f_t terms of the stages are exactly zero).
 
     python benchmarks/studies/observed_order.py --quick    # 32 cells, m = 4 ... 16, 4 step sizes
     python benchmarks/studies/observed_order.py            # the scene above (minutes)
@@ -54,7 +59,7 @@ from _harness import (  # noqa: E402
 )
 
 import ehl_jax  # noqa: E402
-from ehl_jax._model.dynamics import join_state, vector_field  # noqa: E402
+from ehl_jax._model.dynamics import gap, join_state, split_state, vector_field  # noqa: E402
 from ehl_jax._model.jacobian import EHLJacobian  # noqa: E402
 from ehl_jax._solver.rosenbrock import Rodas4, Rodas5P  # noqa: E402
 
@@ -80,6 +85,9 @@ QUICK = dict(
     halvings=4,
 )
 MAX_STEPS = 200_000
+# errors at or below this are rounding: the fixed-step errors of u (relative) and D stop falling
+# there (about 1e-14 at m = 320 and 640 on [2.0, 2.25], both solvers), so the fits leave them out
+ROUNDING_FLOOR = 1e-13
 
 
 def solvers() -> dict:
@@ -170,6 +178,42 @@ def checks(scene: Scene, y, t0: float) -> dict:
     )
 
 
+def _resolved(error, floor) -> bool:
+    return error is not None and error > max(floor, ROUNDING_FLOOR)
+
+
+def fit_orders(global_rows: list, local_rows: list, reference: dict) -> dict:
+    """The observed orders, from the errors above the reference's floor.
+
+    Global: the slope over the last four fixed-step runs (three halvings of h) whose error is
+    above the spread of the two references at T1 (u and D each) and ``ROUNDING_FLOOR``, and the
+    order of every halving, log2(e(h) / e(h / 2)). Local: the slopes over the small-h half of
+    the step sizes, of the points whose local error is above the spread of the two references
+    at T0 + h and ``ROUNDING_FLOOR`` (the estimate is fitted on the same points);
+    estimate_over_local_error: the ratio on them.
+    """
+    fits = {}
+    for key, floor in (("u", reference["spread_u"]), ("D", reference["spread_D"])):
+        errors = [r[f"{key}_error"] for r in global_rows]
+        kept = [r for r in global_rows if _resolved(r[f"{key}_error"], floor)][-4:]
+        fits[f"global_{key}_order_last_three_halvings"] = slope(
+            [r["h"] for r in kept], [r[f"{key}_error"] for r in kept]
+        )
+        fits[f"global_{key}_fit_m"] = [r["m"] for r in kept]
+        fits[f"global_{key}_order_per_halving"] = [
+            _finite(math.log2(a / b)) if a and b else None for a, b in zip(errors, errors[1:])
+        ]
+    small = [
+        r for r in local_rows[len(local_rows) // 2 :] if _resolved(r["local_error"], r["reference_spread"])
+    ]
+    small_h = [r["h"] for r in small]
+    for key in ("local_error", "estimate", "embedded_error"):
+        fits[f"{key}_order"] = slope(small_h, [r[key] for r in small])
+    fits["estimate_over_local_error"] = [r["estimate"] / r["local_error"] for r in small]
+    fits["local_fit_h"] = small_h
+    return fits
+
+
 def run_interval(scene: Scene, preset: dict, t0: float, t1: float) -> dict:
     """The global and local measurements of both solvers over [t0, t1]."""
     tol, spread_tol = preset["reference_tol"], preset["spread_tol"]
@@ -182,8 +226,18 @@ def run_interval(scene: Scene, preset: dict, t0: float, t1: float) -> dict:
         interval_steps=steps_ref,
         D_start=float(y_start[-3]),
         V_start=float(y_start[-2]),
+        D_end=float(y_end[-3]),
+        V_end=float(y_end[-2]),
+        min_gap_start=float(jnp.min(gap(split_state(y_start), scene.forcing))),
+        min_gap_end=float(jnp.min(gap(split_state(y_end), scene.forcing))),
         spread_u=_u_error(y_end_spread, y_end),
         spread_D=abs(float(y_end_spread[-3] - y_end[-3])),
+    )
+    print(
+        f"  D {reference['D_start']:.5f} -> {reference['D_end']:.5f}, "
+        f"min gap {reference['min_gap_start']:.5f} "
+        f"-> {reference['min_gap_end']:.5f}",
+        flush=True,
     )
     print(
         f"  reference: {steps_ref} steps; spread at tol {spread_tol:g}: u {reference['spread_u']:.2e}",
@@ -218,11 +272,6 @@ def run_interval(scene: Scene, preset: dict, t0: float, t1: float) -> dict:
             row = dict(m=m, h=h, u_error=_finite(_u_error(y, y_end)), D_error=_finite(abs(y[-3] - y_end[-3])))
             global_rows.append(row)
             print(f"  {name} m = {m:4d}: u error {row['u_error']}, D error {row['D_error']}", flush=True)
-        last = global_rows[-4:]
-        orders = [
-            _finite(math.log2(a["u_error"] / b["u_error"])) if a["u_error"] and b["u_error"] else None
-            for a, b in zip(last, last[1:])
-        ]
         local_rows = []
         for h, (y_ref, spread) in zip(hs, local_refs):
             y1, err = step(y_start, jnp.asarray(t0), jnp.asarray(h))
@@ -239,20 +288,7 @@ def run_interval(scene: Scene, preset: dict, t0: float, t1: float) -> dict:
                 f"embedded {row['embedded_error']:.3e} (reference spread {spread:.1e})",
                 flush=True,
             )
-        small = local_rows[len(local_rows) // 2 :]
-        small_h = [r["h"] for r in small]
-        fits = dict(
-            global_u_order_last_three_halvings=slope([r["h"] for r in last], [r["u_error"] for r in last]),
-            global_u_order_per_halving=orders,
-            global_D_order_last_three_halvings=slope([r["h"] for r in last], [r["D_error"] for r in last]),
-            local_error_order=slope(small_h, [r["local_error"] for r in small]),
-            estimate_order=slope(small_h, [r["estimate"] for r in small]),
-            embedded_error_order=slope(small_h, [r["embedded_error"] for r in small]),
-            estimate_over_local_error=[
-                r["estimate"] / r["local_error"] if r["local_error"] else None for r in small
-            ],
-            small_h=small_h,
-        )
+        fits = fit_orders(global_rows, local_rows, reference)
         print(f"  {name} fits: {fits}", flush=True)
         out["solvers"][name] = dict(
             nominal=NOMINAL[name], global_rows=global_rows, local_rows=local_rows, fits=fits
