@@ -310,10 +310,11 @@ def plot(intervals: list, path: Path) -> None:
                 ax_g.loglog(
                     h, [r["D_error"] or np.nan for r in g], "s--", color=colour, label=f"{name}, D", ms=3
                 )
-                e0 = g[-1]["u_error"]
+                # the nominal slope through the smallest fitted step (above the floor)
+                anchor = next(r for r in g if r["m"] == (res["fits"]["global_u_fit_m"] or [g[-1]["m"]])[-1])
                 ax_g.loglog(
                     h,
-                    e0 * (h / h[-1]) ** nominal["order"],
+                    anchor["u_error"] * (h / anchor["h"]) ** nominal["order"],
                     ":",
                     color=colour,
                     lw=1,
@@ -332,11 +333,13 @@ def plot(intervals: list, path: Path) -> None:
                 label=f"{name} estimate",
                 ms=4,
             )
+            fitted = res["fits"]["local_fit_h"]
+            anchor = next(r for r in rows if r["h"] == (fitted[-1] if fitted else rows[-1]["h"]))
             for key, style in (("local", ":"), ("estimate", "-.")):
-                ref = rows[-1]["local_error" if key == "local" else "estimate"]
+                ref = anchor["local_error" if key == "local" else "estimate"]
                 if ref:
                     q = nominal[key]
-                    ax_l.loglog(h, ref * (h / h[-1]) ** q, style, color=colour, lw=1, label=f"h^{q}")
+                    ax_l.loglog(h, ref * (h / anchor["h"]) ** q, style, color=colour, lw=1, label=f"h^{q}")
         spread = [r["reference_spread"] for r in block["solvers"]["rodas4"]["local_rows"]]
         ax_l.loglog(h, spread, "x", color="grey", label="reference spread")
         title = f"[{block['t0']:g}, {block['t1']:g}]"
