@@ -44,6 +44,7 @@ SCRIPTS = {
     "slipping_neck": "slipping_neck_quick.json",
     "tight_tolerance": "tight_tolerance_quick.json",
     "suction_minimum": "suction_minimum_quick.json",
+    "observed_order": "observed_order_quick.json",
 }
 # the accuracy, convergence and physics studies (and the finished solver studies) live in benchmarks/studies/
 STUDIES = {
@@ -66,6 +67,7 @@ STUDIES = {
     "tight_tolerance",
     "slipping_neck",
     "suction_minimum",
+    "observed_order",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -116,6 +118,7 @@ SLOW = {
     "slipping_neck",
     "tight_tolerance",
     "suction_minimum",
+    "observed_order",
 }
 
 
