@@ -1,13 +1,21 @@
 """The whole bounce: the approach to rebound onset, then on through the rebound until the body
 leaves the film (docs/model.md#bounce).
 
-The approach is the solve of ``_solve`` (the bubble is still measured at V = 0). From its end
-state a second diffrax solve of the same vector field runs with three events:
+The approach is the solve of ``_solve`` (the bubble is still measured at V = 0). From rebound
+onset a second diffrax solve of the same vector field runs with three events:
 
     separated: D rises through the stop gap (D(0) by default, where V0 was imposed): e = V / V0;
     captured: V falls back through 0 before that, or the body stalls (V < STALL_SPEED at t_max,
         short of the stop): e = 0;
     contact: min h falls to the contact floor (the film would close).
+
+The second solve does not start from the approach's end state itself: that state is the dense
+output's cubic Hermite interpolant at the event time, whose stiff outer-film components are off
+the slow manifold by the interpolation error (at n = 4, St = 300, 400 cells, rtol 1e-8 its
+dissipation rate dW/dt is 9.3e6 against 9.7e-4 at the accepted step before it), and the W row of
+the error estimate then asks for steps below dtmin (docs/model.md#bounce). It starts from one
+step of the run's own solver from the last accepted approach step to the event time
+(``rebound_start``): the same time, a state of the integrator's.
 
 ``BounceStop`` chooses the stop: at D(0) (``separation``), at a fixed gap, or at a fixed time
 from the start of the run (the definition of fixed-time peers; status ``stopped``).
@@ -31,7 +39,15 @@ import jax.numpy as jnp
 
 from ._model.dynamics import Discretisation, Forcing, gap, pressure, split_state, vector_field
 from ._model.observables import total_energy
-from ._solve import SolverConfig, Trajectory, approach, checked_status, integrate, traced_config
+from ._solve import (
+    SolverConfig,
+    Trajectory,
+    approach,
+    checked_status,
+    integrate,
+    start_state,
+    traced_config,
+)
 from ._solver.bracketed import BracketedNewton
 from ._status import Status
 from ._types import Scalar
@@ -98,6 +114,8 @@ class BounceTrajectory(eqx.Module):
         step_times: the bounce's accepted step times [T], shape (max_steps,).
         step_states: the states there, shape (max_steps, N + 3).
         stop_gap: the gap the separation event watched [H] (inf for a time stop).
+        start_state: the state the bounce solve started from at the approach's ``t_end``
+            (``rebound_start``), shape (N + 3,).
     """
 
     approach: Trajectory
@@ -112,6 +130,7 @@ class BounceTrajectory(eqx.Module):
     step_times: jax.Array
     step_states: jax.Array
     stop_gap: Scalar
+    start_state: jax.Array
 
 
 class BounceObservables(eqx.Module):
@@ -207,6 +226,61 @@ def _field(model, forcing):
     return lambda y: vector_field(0.0, y, (forcing, model))
 
 
+def _solve_field(t, y, args):
+    return vector_field(t, y, (args[0], args[1]))
+
+
+def rebound_start(
+    forcing: Forcing, model: Discretisation, config: SolverConfig, first: Trajectory, step_times, step_states
+) -> jax.Array:
+    """The bounce's start state at rebound onset: one step of the run's solver from the last
+    accepted approach step to the event time ``first.t_end`` (docs/model.md#bounce).
+
+    The approach's end state is the dense output's cubic Hermite interpolant at the event time.
+    Its slow components (D, V, W and the contact's u) are accurate, but the stiff outer-film
+    components of u are off the slow manifold by the interpolation error, amplified by the
+    film's stiffness (eigenvalues to -7e14 at n = 4, St = 300, 400 cells): there dW/dt = 4 St
+    sum_k c_k dp_k^2 is 9.3e6 where the accepted steps have 1e-3. A solve started from it
+    estimates W's error as about 2 h dW/dt for every h down to 1e-12, so at tight tolerances
+    the step size collapses before a first step is accepted. A step of the solver itself lands on
+    its own (L-stable, stiffly accurate) state instead, with the same slow components to the
+    step's accuracy.
+
+    Args:
+        forcing: the profile, Stokes number and film.
+        model: the discretisation.
+        config: the run's settings (its ``solver``).
+        first: the approach's ``Trajectory`` (rebound onset at ``t_end``).
+        step_times: the approach's accepted step times [T], shape (max_steps,), inf past the end;
+            the last finite one is ``first.t_end``.
+        step_states: the states there, shape (max_steps, N + 3).
+
+    Returns:
+        The state at ``first.t_end``, shape (N + 3,): the solver's step from the accepted step
+        before the event (from the impulsive start when the event fell in the first step); the
+        approach's end state itself when that step does not succeed, is not finite (its state or
+        its error estimate: a step guard's refusal), or has zero length.
+    """
+    count = jnp.sum(jnp.isfinite(step_times))
+    k = jnp.maximum(count - 2, 0)
+    previous = count >= 2
+    t_from = jnp.where(previous, step_times[k], 0.0)
+    y_from = jnp.where(previous, step_states[k], start_state(model, config))
+    t_to = first.t_end
+    usable = jnp.isfinite(t_to) & (t_to > t_from)
+    # a zero-length or non-finite step is not taken: a unit step keeps its numbers finite (the
+    # result is discarded, and no NaN reaches a gradient through jnp.where)
+    t_to = jnp.where(usable, t_to, t_from + 1.0)
+    terms = dfx.ODETerm(_solve_field)
+    args = (forcing, model, config.contact_floor)
+    solver_state = config.solver.init(terms, t_from, t_to, y_from, args)
+    y, error, _, _, result = config.solver.step(terms, t_from, t_to, y_from, args, solver_state, False)
+    # a step guard's refusal (``GapGuard``) is an infinite error estimate
+    finite = jnp.all(jnp.isfinite(y)) & jnp.all(jnp.isfinite(error))
+    ok = usable & (result == dfx.RESULTS.successful) & finite
+    return jnp.where(ok, y, first.end_state)
+
+
 def bounce_trajectory(
     forcing: Forcing, model: Discretisation, config: SolverConfig, stop: BounceStop
 ) -> BounceTrajectory:
@@ -227,6 +301,7 @@ def bounce_trajectory(
         The ``BounceTrajectory``.
     """
     first, step_times_1, step_states_1 = approach(forcing, model, config, save_steps=True)
+    y0 = rebound_start(forcing, model, config, first, step_times_1, step_states_1)
     timed = jnp.isfinite(stop.time)
     t_max = jnp.minimum(config.t_max, stop.time)
     t0 = first.t_end
@@ -237,7 +312,7 @@ def bounce_trajectory(
         forcing,
         model,
         config,
-        first.end_state,
+        y0,
         t0,
         t1,
         _bounce_event(),
@@ -270,6 +345,7 @@ def bounce_trajectory(
         step_times=sol.ts[1],
         step_states=step_states,
         stop_gap=stop_gap,
+        start_state=y0,
     )
 
 
@@ -461,7 +537,7 @@ def bounce_observables(
     approach_steps = _steps(
         trajectory.approach_step_times, trajectory.approach_step_states, first.save_times[0], start
     )
-    bounce_steps = _steps(trajectory.step_times, trajectory.step_states, first.t_end, first.end_state)
+    bounce_steps = _steps(trajectory.step_times, trajectory.step_states, first.t_end, trajectory.start_state)
 
     touched, i_down = _first_crossing(approach_steps, _POSITION, 0.0, upward=False)
     t_down, _ = _crossing_time(approach_steps, i_down, _POSITION, 0.0, field)
