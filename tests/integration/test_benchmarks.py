@@ -43,6 +43,7 @@ SCRIPTS = {
     "step_profile": "step_profile_quick.json",
     "slipping_neck": "slipping_neck_quick.json",
     "tight_tolerance": "tight_tolerance_quick.json",
+    "bounce_status_map": "bounce_status_map_quick.json",
 }
 # the accuracy, convergence and physics studies (and the finished solver studies) live in benchmarks/studies/
 STUDIES = {
@@ -64,6 +65,7 @@ STUDIES = {
     "jacobian",
     "tight_tolerance",
     "slipping_neck",
+    "bounce_status_map",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -86,8 +88,8 @@ def _load(name):
 
 
 # quick presets over about a minute on the 2-core machine (step_profile: 13 s, over the default suite's
-# time budget; speed_accuracy 34 s, gradient_sweep 22 s, convergence 18 s on one core): in the slow
-# run (pytest -m slow)
+# time budget; speed_accuracy 34 s, gradient_sweep 22 s, bounce_status_map 23 s, convergence 18 s on one
+# core): in the slow run (pytest -m slow)
 SLOW = {
     "speed_accuracy",
     "gradient_sweep",
@@ -113,6 +115,7 @@ SLOW = {
     "step_profile",
     "slipping_neck",
     "tight_tolerance",
+    "bounce_status_map",
 }
 
 

@@ -288,3 +288,23 @@ def test_physical_restitution_gradient_matches_central_differences():
     )
     assert check.result.status == "separated"
     assert check.max_rel_diff < 1e-4  # measured 2.0e-5, 1.3e-5, 1.3e-5
+
+
+@pytest.mark.slow
+def test_tight_tolerance_bounce_does_not_collapse_at_its_start():
+    """n = 4, St = 3000, 100 cells, rtol = atol = 1e-8 separates (before the bounce started from a
+    solver step to rebound onset it failed: 0 accepted and 20 rejected steps, the step size below
+    dtmin, docs/bounce.md#tight-tolerances), with the e of the run at 1e-6 (measured 9.8e-8 apart).
+
+    Slow: 100 cells compile a bounce of their own; 139 s measured on the 2-core machine at load
+    average 8 (the two runs themselves take about 1 s, the map's 0.7 s and 0.3 s)."""
+    grid = GridConfig(n_cells=100)
+
+    def run(tol):
+        return bounce(3000.0, n=4.0, grid=grid, config=SolverConfig(rtol=tol, atol=tol)).bounce
+
+    tight, loose = run(1e-8), run(1e-6)
+    assert tight.status == "separated" and loose.status == "separated"
+    # the tolerance moves e by < 2.2e-5 over the restitution map (docs/bounce.md); 1e-6 vs 1e-8 here
+    assert tight.restitution == pytest.approx(loose.restitution, abs=1e-5)
+    assert tight.energy_error < 1e-4  # the bounce's energy balance, as test_energy_closes_through_the_bounce
