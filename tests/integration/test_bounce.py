@@ -292,19 +292,25 @@ def test_physical_restitution_gradient_matches_central_differences():
 
 @pytest.mark.slow
 def test_tight_tolerance_bounce_does_not_collapse_at_its_start():
-    """n = 4, St = 3000, 100 cells, rtol = atol = 1e-8 separates (before the bounce started from a
-    solver step to rebound onset it failed: 0 accepted and 20 rejected steps, the step size below
-    dtmin, docs/bounce.md#tight-tolerances), with the e of the run at 1e-6 (measured 9.8e-8 apart).
+    """n = 4, St = 300, 400 cells, rtol = atol = 1e-6 separates, with the e of the run at 1e-7.
 
-    Slow: 100 cells compile a bounce of their own; 139 s measured on the 2-core machine at load
-    average 8 (the two runs themselves take about 1 s, the map's 0.7 s and 0.3 s)."""
-    grid = GridConfig(n_cells=100)
+    Before the bounce started from a solver step to rebound onset (``rebound_start``) it failed
+    there: 0 accepted and 13 rejected steps, the step size below dtmin. The interpolated start
+    had dW/dt = 9.3e6 and a first step needs h < ~tol / (2 dW/dt), 5e-14 here, far below dtmin =
+    1e-12, so the failure does not hang on rounding (docs/bounce.md#tight-tolerances; at 100
+    cells the same collapse came and went with the process's settings).
+
+    Slow: 400 cells compile a bounce of their own; 721 s measured on the 2-core machine at load
+    average 8 to 11 (two other studies running beside it)."""
+    grid = GridConfig(n_cells=400)
 
     def run(tol):
-        return bounce(3000.0, n=4.0, grid=grid, config=SolverConfig(rtol=tol, atol=tol)).bounce
+        return bounce(300.0, n=4.0, grid=grid, config=SolverConfig(rtol=tol, atol=tol)).bounce
 
-    tight, loose = run(1e-8), run(1e-6)
-    assert tight.status == "separated" and loose.status == "separated"
-    # the tolerance moves e by < 2.2e-5 over the restitution map (docs/bounce.md); 1e-6 vs 1e-8 here
-    assert tight.restitution == pytest.approx(loose.restitution, abs=1e-5)
-    assert tight.energy_error < 1e-4  # the bounce's energy balance, as test_energy_closes_through_the_bounce
+    collapsed, tighter = run(1e-6), run(1e-7)
+    assert collapsed.status == "separated" and tighter.status == "separated"
+    # the tolerance moves e by < 2.2e-5 over the restitution map (docs/bounce.md)
+    assert collapsed.restitution == pytest.approx(tighter.restitution, abs=1e-5)
+    assert (
+        collapsed.energy_error < 1e-4
+    )  # the bounce's energy balance, as test_energy_closes_through_the_bounce
