@@ -45,6 +45,7 @@ SCRIPTS = {
     "tight_tolerance": "tight_tolerance_quick.json",
     "suction_minimum": "suction_minimum_quick.json",
     "observed_order": "observed_order_quick.json",
+    "bounce_status_map": "bounce_status_map_quick.json",
 }
 # the accuracy, convergence and physics studies (and the finished solver studies) live in benchmarks/studies/
 STUDIES = {
@@ -68,6 +69,7 @@ STUDIES = {
     "slipping_neck",
     "suction_minimum",
     "observed_order",
+    "bounce_status_map",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -90,8 +92,8 @@ def _load(name):
 
 
 # quick presets over about a minute on the 2-core machine (step_profile: 13 s, over the default suite's
-# time budget; speed_accuracy 34 s, gradient_sweep 22 s, convergence 18 s on one core): in the slow
-# run (pytest -m slow)
+# time budget; speed_accuracy 34 s, gradient_sweep 22 s, bounce_status_map 23 s, convergence 18 s on one
+# core): in the slow run (pytest -m slow)
 SLOW = {
     "speed_accuracy",
     "gradient_sweep",
@@ -119,6 +121,7 @@ SLOW = {
     "tight_tolerance",
     "suction_minimum",
     "observed_order",
+    "bounce_status_map",
 }
 
 
