@@ -37,10 +37,11 @@ TIGHT_RTOL = 1e-8
 
 
 def default_max_steps(cells: int, rtol: float | None = None) -> int:
-    """The command lines' step limit: ``LARGE_GRID_MAX_STEPS`` above ``LARGE_GRID`` cells or below
-    rtol ``TIGHT_RTOL`` (the default solver needed 5232 accepted steps at rtol 1e-10 on a uniform
-    200-cell grid, docs/benchmarks.md, Tight tolerances), else ``MAX_STEPS``."""
-    tight = rtol is not None and rtol < TIGHT_RTOL
+    """The command lines' step limit: ``LARGE_GRID_MAX_STEPS`` above ``LARGE_GRID`` cells or at rtol
+    ``TIGHT_RTOL`` and below (the default solver needed 5232 accepted steps at rtol 1e-10 on a
+    uniform 200-cell grid, and a bounce of n = 8, St = 1e4 on 400 cells at rtol 1e-8 4096 steps:
+    docs/benchmarks.md, Tight tolerances, and docs/bounce.md), else ``MAX_STEPS``."""
+    tight = rtol is not None and rtol <= TIGHT_RTOL
     return LARGE_GRID_MAX_STEPS if cells > LARGE_GRID or tight else MAX_STEPS
 
 

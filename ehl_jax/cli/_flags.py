@@ -297,8 +297,8 @@ def add_numerics_flags(p, kind: str = "point", *, accuracy: float | None = None,
         default=None,
         metavar="M",
         help=f"the solver's step limit per solve (an integer >= 1; default {MAX_STEPS}, "
-        f"{LARGE_GRID_MAX_STEPS} above {LARGE_GRID} cells or below --rtol {TIGHT_RTOL:g}): a run that needs "
-        "more ends 'max_steps'",
+        f"{LARGE_GRID_MAX_STEPS} above {LARGE_GRID} cells or at --rtol {TIGHT_RTOL:g} and below): "
+        "a run that needs more ends 'max_steps'",
     )
     said = "off" if accuracy is None else f"{accuracy:g}"
     num.add_argument(

@@ -38,4 +38,5 @@ def test_tight_tolerance_with_a_short_step_limit_is_said():
 def test_command_line_step_limit_follows_grid_and_rtol():
     assert default_max_steps(200) == default_max_steps(400, 1e-6) == MAX_STEPS
     assert default_max_steps(401) == default_max_steps(200, 1e-9) == LARGE_GRID_MAX_STEPS
-    assert default_max_steps(200, 1e-8) == MAX_STEPS  # TIGHT_RTOL itself is not below it
+    assert default_max_steps(200, 1e-8) == LARGE_GRID_MAX_STEPS  # TIGHT_RTOL itself counts
+    assert default_max_steps(400, 2e-8) == MAX_STEPS
