@@ -491,7 +491,9 @@ def _min_pressure(steps: _Steps, model: Discretisation, field, compressible: boo
     p = G^-1 u is linear in u, and between two accepted steps u is the cubic Hermite interpolant
     with the vector field's du/dt at both ends, so each cell's p_j(s), s in [0, 1], is the cubic
     with end values (G^-1 u)_j and end slopes dt (G^-1 du/dt)_j: ``_hermite_minimum`` gives its
-    minimum on the step; the result is the least over all steps (both ends valid) and cells.
+    minimum on the step where the end slopes bracket one (m0 < 0 < m1) and a row of the step is a
+    minimum of the cell's rows, the lower end value elsewhere; the result is the least over all
+    steps (both ends valid) and cells.
     """
     size = model.grid.size
     ginv_t = model.kernel.inverse.T
@@ -514,7 +516,19 @@ def _min_pressure(steps: _Steps, model: Discretisation, field, compressible: boo
         jnp.where(first, jnp.where(last, p1 - p0, 2 * (p1 - p0) - m1), m0),
         jnp.where(last, jnp.where(first, p1 - p0, 2 * (p1 - p0) - m0), m1),
     )
-    lowest = jnp.min(_hermite_minimum(p0, p1, m0, m1), axis=1)
+    # a minimum inside a step only where the cell's pressure turns from falling to rising in it
+    # (m0 < 0 < m1, one root of the slope in (0, 1)) and one of the step's rows is a two-sided
+    # minimum of the cell's rows (p_{i-1} >= p_i <= p_{i+1}): a dip that the rows resolve has its
+    # lowest row at the step's start or end. Where the field is stiff (the contact's rim under
+    # load) an accepted state's fast-mode error gives slopes far off the solution's (measured
+    # n = 4, St = 1000, 200 cells: 7.7 and 8.5 over a step in which p rose by 2.5e-3, a cubic
+    # dipping to -0.87 where the dense re-solve stays above -0.03; the first step's quadratic
+    # turns on such an end slope alone): there the step's ends are its minimum
+    below_before = p[1:-1] <= p[:-2]
+    below_after = (p[1:-1] <= p[2:]) & steps.valid[2:, None]
+    row_minimum = jnp.pad(below_before & below_after, ((1, 1), (0, 0)))
+    turning = (m0 < 0) & (m1 > 0) & (row_minimum[:-1] | row_minimum[1:])
+    lowest = jnp.min(jnp.where(turning, _hermite_minimum(p0, p1, m0, m1), jnp.minimum(p0, p1)), axis=1)
     # a lone valid row (a bounce of no step) still counts with its own pressure
     sampled = jnp.min(jnp.where(steps.valid, jnp.min(p, axis=1), jnp.inf))
     return jnp.minimum(jnp.min(jnp.where(both, lowest, jnp.inf)), sampled)

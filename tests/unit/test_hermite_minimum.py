@@ -73,3 +73,36 @@ def test_gradient_is_finite_and_the_envelope():
         smooth = np.abs(fd - grads[:, i]) < 1e-3
         assert np.mean(smooth) > 0.97
         assert np.max(np.abs(fd - grads[:, i])[smooth]) < 1e-5
+
+
+def test_min_pressure_locates_a_turn_and_keeps_the_ends_without_one():
+    """``_min_pressure`` over four rows at t = 0, 1, 2, 3 (G = I, two cells; the state's third
+    component carries t so that the field can give each row its slope). Cell 0 is the parabola
+    (t - 3/2)^2 with its exact slope: the middle step's cubic is the parabola itself, so the located
+    minimum is 0 exactly (the rows sample 1/4 at best). Cell 1 rises by 1e-3 a step while its field
+    slope is 8 at every row, the slopes of a stiff field's fast-mode error (docs/model.md#bounce): its
+    cubic on each step dips far below both ends (checked), and so does the first step's quadratic
+    (through both values and the end slope, whose start slope -7.998 brackets a turn), yet no row
+    between two others is a minimum of the cell's rows, so the cell's minimum is its lowest row, 0."""
+    from types import SimpleNamespace
+
+    from ehl_jax._bounce import _min_pressure, _steps
+
+    times = jnp.arange(4.0)
+    states = jnp.stack([(times - 1.5) ** 2, 1e-3 * times, times, 0 * times, 0 * times], axis=1)
+    model = SimpleNamespace(grid=SimpleNamespace(size=2), kernel=SimpleNamespace(inverse=jnp.eye(2)))
+
+    def field(y):
+        return jnp.array([2 * (y[2] - 1.5), 8.0, 1.0, 0.0, 0.0])
+
+    steps = _steps(times[1:], states[1:], times[0], states[0])
+    located = float(_min_pressure(steps, model, field, False))
+    assert located == pytest.approx(0.0, abs=1e-14)
+    spurious = float(_hermite_minimum(jnp.asarray(1e-3), jnp.asarray(2e-3), 8.0, 8.0))
+    assert spurious < -0.5  # the cubic of cell 1's middle step, which the rule keeps out
+    first = float(_hermite_minimum(jnp.asarray(0.0), jnp.asarray(1e-3), 2e-3 - 8.0, 8.0))
+    assert first < -0.5  # the first step's quadratic for cell 1
+    # cell 1 alone: the lowest row
+    alone = jnp.stack([1e-3 * times + 1.0, 1e-3 * times, times, 0 * times, 0 * times], axis=1)
+    steps = _steps(times[1:], alone[1:], times[0], alone[0])
+    assert float(_min_pressure(steps, model, field, False)) == 0.0
