@@ -25,6 +25,7 @@ __all__ = [
     "solid_inertia",
     "validity",
     "explicit_grid",
+    "bounce_grid",
     "AbstractProfile",
     "AbstractRosenbrock",
     "BernsteinProfile",
@@ -139,6 +140,7 @@ _LAZY = {
     "film_record": ("_model.film_spec", "film_record"),
     "validity": ("_model.film_spec", "validity"),
     "explicit_grid": ("_model.discretise", "explicit_grid"),
+    "bounce_grid": ("_model.discretise", "bounce_grid"),
     "profile_forcing": ("_model.dynamics", "profile_forcing"),
     "vector_field": ("_model.dynamics", "vector_field"),
     "GradientCheck": ("_finite_differences", "GradientCheck"),
@@ -245,7 +247,7 @@ if TYPE_CHECKING:
         value_and_grad_many,
     )
     from ._model import scenes as scenes  # noqa: E402
-    from ._model.discretise import GridConfig, discretise, explicit_grid  # noqa: E402
+    from ._model.discretise import GridConfig, bounce_grid, discretise, explicit_grid  # noqa: E402
     from ._model.dynamics import Discretisation, Forcing, profile_forcing, vector_field  # noqa: E402
     from ._model.film_choice import FilmChoice, choose_film, solid_inertia  # noqa: E402
     from ._model.film_spec import FilmSpec, film_for, film_record, film_validity, validity  # noqa: E402

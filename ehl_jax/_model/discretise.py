@@ -15,6 +15,7 @@ from .dynamics import Discretisation
 
 __all__ = [
     "GridConfig",
+    "bounce_grid",
     "default_axis_fraction",
     "default_axis_width",
     "default_rim_width",
@@ -199,6 +200,47 @@ def default_axis_width(n: float, n_cells: int) -> float:
         AXIS_EXTENT * math.exp(-math.log(AXIS_RATIO) * n_cells * AXIS_FRACTION),
     )
     return AXIS_EXTENT * (core / AXIS_EXTENT) ** _axis_ramp(n)
+
+
+BOUNCE_AXIS_CORE = 2e-3  # the bounce grid's axis core a up to 400 cells (units of L); a ~ N above
+
+
+def bounce_grid(n: float, stokes: float, n_cells: int = 200) -> GridConfig:
+    """The grid of a bounce that reads its suction peak: the default one with the axis part on.
+
+    After the contact ends the film re-opens from the axis and the bounce's lowest pressure
+    (``min_pressure``) sits in the first cell, for blunt tips too (n = 2, 3, 4 at St = 100 and
+    1000), where the three-part grid of n >= 2 has its plateau's wide cells: there the peak
+    deepens as the first cell shrinks. This grid gives the axis part the share AXIS_FRACTION
+    (0.2) with the core a = BOUNCE_AXIS_CORE max(1, N / 400) (first cell 2.4e-4 L at 200 cells,
+    1.2e-4 at 400), or ``default_axis_width(n, N)`` where that is finer (n <= 1.5: the default
+    grid itself; the grading limit AXIS_RATIO below 61 cells kept). The measured convergence of
+    the peak and the change of e and the contact time are in docs/benchmarks.md, "The bounce's
+    suction peak" (model.md#grid).
+
+    Args:
+        n: the profile's (reference) exponent (> 0).
+        stokes: the Stokes number St (> 0); the rim part's width, as the default grid's.
+        n_cells: N, the number of cells (int, >= 16).
+
+    Returns:
+        A ``GridConfig`` with ``axis_fraction`` and ``axis_width`` set, the other fields the
+            defaults (``explicit_grid`` writes out the rim's).
+
+    Raises:
+        ValueError: if n or stokes is not a positive finite number.
+    """
+    for name, value in (("n", n), ("stokes", stokes)):
+        try:
+            ok = math.isfinite(float(value)) and float(value) > 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ValueError(f"{name}={value!r}: must be a positive finite number")
+    core = BOUNCE_AXIS_CORE * max(1.0, n_cells / 400.0)
+    grading = AXIS_EXTENT * math.exp(-math.log(AXIS_RATIO) * n_cells * AXIS_FRACTION)
+    core = max(min(core, default_axis_width(float(n), n_cells)), grading)
+    return GridConfig(n_cells=n_cells, axis_fraction=AXIS_FRACTION, axis_width=core)
 
 
 def outer_radius(grid_config: GridConfig, n: float) -> float:

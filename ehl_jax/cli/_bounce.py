@@ -1,7 +1,9 @@
 """``ehl-jax bounce``: one impact through rebound until the body leaves the film.
 
 The parser (``add_bounce``: the flags of ``simulate``, plus ``--stop-time`` / ``--stop-gap``, a
-fixed stop instead of the return to D(0)) and the command. Writes DIR/result.json (the bounce's
+fixed stop instead of the return to D(0), and ``--approach-grid``) and the command. A clustered
+grid is ``ehl_jax.bounce_grid`` (the axis part on, for the suction peak) unless
+``--approach-grid`` keeps simulate's. Writes DIR/result.json (the bounce's
 numbers, the approach's under ``approach``), DIR/result.npz and DIR/summary.png (D, V and the
 energies against time). Only the standard library is imported at the top: JAX comes in when the
 command runs.
@@ -145,6 +147,8 @@ def cmd_bounce(args) -> int:
     else:
         n = float(scene.n)
         stokes = float(ehl_jax.scales(scene).stokes)
+    if grid.clustered and not args.approach_grid:  # the suction peak's axis part (ehl_jax.bounce_grid)
+        grid = ehl_jax.bounce_grid(n, stokes, grid.n_cells)
     print(
         f"compiling and running the bounce n={n:g}, St={stokes:.6g}, N={grid.n_cells} "
         "(first run compiles, ~15-25 s)",
@@ -202,6 +206,12 @@ def add_bounce(sub) -> None:
         accuracy_help="the accuracy of e: for --fluid without --film, the film model is chosen to meet it "
         "(docs/model.md#film-choice); for n < 4/3 without --body-radius, warn when 1.5 x R_out "
         "moves e by more than this",
+    )
+    p.add_argument(
+        "--approach-grid",
+        action="store_true",
+        help="the approach's clustered grid (simulate's), without the bounce's axis part "
+        "(ehl_jax.bounce_grid: cells on the axis, where the suction peak sits after the contact)",
     )
     stop = p.add_argument_group("stop (instead of the return to D(0); give at most one)")
     stop.add_argument(
