@@ -203,6 +203,7 @@ def default_axis_width(n: float, n_cells: int) -> float:
 
 
 BOUNCE_AXIS_CORE = 2e-3  # the bounce grid's axis core a up to 400 cells (units of L); a ~ N above
+BOUNCE_AXIS_MIN_CELLS = 200  # below it the default grid: the axis part's share costs the rest cells
 
 
 def bounce_grid(n: float, stokes: float, n_cells: int = 200) -> GridConfig:
@@ -214,7 +215,9 @@ def bounce_grid(n: float, stokes: float, n_cells: int = 200) -> GridConfig:
     deepens as the first cell shrinks. This grid gives the axis part the share AXIS_FRACTION
     (0.2) with the core a = BOUNCE_AXIS_CORE max(1, N / 400) (first cell 2.4e-4 L at 200 cells,
     1.2e-4 at 400), or ``default_axis_width(n, N)`` where that is finer (n <= 1.5: the default
-    grid itself; the grading limit AXIS_RATIO below 61 cells kept). The measured convergence of
+    grid itself). Below BOUNCE_AXIS_MIN_CELLS (200) cells it is the default grid: the share
+    taken from the contact and the rim cost a 64-cell bounce (n = 2, St = 1000) its accuracy
+    (docs/benchmarks.md). The measured convergence of
     the peak and the change of e and the contact time are in docs/benchmarks.md, "The bounce's
     suction peak" (model.md#grid).
 
@@ -237,6 +240,8 @@ def bounce_grid(n: float, stokes: float, n_cells: int = 200) -> GridConfig:
             ok = False
         if not ok:
             raise ValueError(f"{name}={value!r}: must be a positive finite number")
+    if n_cells < BOUNCE_AXIS_MIN_CELLS:
+        return GridConfig(n_cells=n_cells)
     core = BOUNCE_AXIS_CORE * max(1.0, n_cells / 400.0)
     grading = AXIS_EXTENT * math.exp(-math.log(AXIS_RATIO) * n_cells * AXIS_FRACTION)
     core = max(min(core, default_axis_width(float(n), n_cells)), grading)

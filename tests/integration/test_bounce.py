@@ -186,6 +186,8 @@ def test_cli_bounce_writes_restitution_and_summary(tmp_path):
     assert data["status"] == "separated" and data["approach"]["status"] == "rebound"
     assert 0.9 < data["restitution"] < 1 and data["energy_error"] < 1e-4
     assert (out / "summary.png").stat().st_size > 0 and (out / "result.npz").exists()
+    # the bounce's grid (ehl_jax.bounce_grid): below 200 cells the default one, recorded
+    assert data["config"]["grid"]["axis_fraction"] is None and data["config"]["grid"]["n_cells"] == 64
 
 
 @pytest.mark.parametrize(

@@ -148,7 +148,7 @@ def test_default_grid_resolves_the_peak_pressure_where_it_sits():
 
 
 @pytest.mark.parametrize("n", [2.0, 3.0, 4.0])
-@pytest.mark.parametrize("n_cells", [64, 200, 400])
+@pytest.mark.parametrize("n_cells", [200, 300, 400])
 def test_bounce_grid_puts_cells_on_the_axis_of_blunt_tips(n, n_cells):
     """``ehl_jax.bounce_grid``: the axis part (share 0.2, core 2e-3 up to 400 cells) where the
     default grid of n >= 2 has none; the first cell from about 1e-2 L down to the axis part's
@@ -160,21 +160,22 @@ def test_bounce_grid_puts_cells_on_the_axis_of_blunt_tips(n, n_cells):
     faces = np.asarray(discretise(grid, n, stokes).grid.faces)
     plain = _faces(n, stokes, n_cells=n_cells)
     assert faces.size == plain.size and faces[-1] == pytest.approx(plain[-1], rel=1e-12)
-    assert plain[1] > 4e-3 and 1.1e-4 < faces[1] < 5e-4 * (200 / min(n_cells, 200))
+    assert plain[1] > 4e-3 and 1.1e-4 < faces[1] < 2.5e-4
     assert np.all(np.diff(faces) > 0) and _max_ratio(faces) <= 1.25 * _max_ratio(plain)
 
 
 def test_bounce_grid_of_sharp_tips_is_the_default_and_its_refusals():
     """n <= 1.5: the default grid's axis part is finer than the bounce grid's, so the cells are
-    the default's exactly; the core grows with N above 400 (first cell kept near 1e-4 L); the
-    grading bound widens it below 61 cells; bad n or St: ValueError naming it."""
-    for n_cells in (32, 200, 800):
+    the default's exactly; the core grows with N above 400 (first cell kept near 1e-4 L); below
+    200 cells the default grid (GridConfig(N) itself); bad n or St: ValueError naming it."""
+    for n_cells in (200, 800):
         grid = ehl_jax.bounce_grid(1.2, 1000.0, n_cells)
         np.testing.assert_array_equal(
             np.asarray(discretise(grid, 1.2, 1000.0).grid.faces), _faces(1.2, 1000.0, n_cells=n_cells)
         )
     assert ehl_jax.bounce_grid(3.0, 100.0, 800).axis_width == pytest.approx(4e-3, rel=1e-12)
-    assert ehl_jax.bounce_grid(3.0, 100.0, 32).axis_width == pytest.approx(default_axis_width(1.2, 32))
+    assert ehl_jax.bounce_grid(3.0, 100.0, 199) == ehl_jax.GridConfig(n_cells=199)
+    assert ehl_jax.bounce_grid(1.2, 100.0, 64) == ehl_jax.GridConfig(n_cells=64)
     for name, args in (("n", (0.0, 100.0)), ("n", (float("nan"), 100.0)), ("stokes", (2.0, -1.0))):
         with pytest.raises(ValueError, match=f"^{name}="):
             ehl_jax.bounce_grid(*args)
