@@ -25,6 +25,10 @@ __all__ = [
     "solid_inertia",
     "validity",
     "explicit_grid",
+    "FilmData",
+    "FitResult",
+    "film_data",
+    "fit",
     "AbstractProfile",
     "AbstractRosenbrock",
     "BernsteinProfile",
@@ -117,6 +121,11 @@ _LAZY = {
     "dry_contact": ("", "_operators.dry_contact"),
     "resolution": ("", "_resolution"),
     "scenes": ("", "_model.scenes"),
+    "calibration": ("", "calibration"),
+    "FilmData": ("calibration", "FilmData"),
+    "FitResult": ("calibration", "FitResult"),
+    "film_data": ("calibration", "film_data"),
+    "fit": ("calibration", "fit"),
     "QuasiStaticWarning": ("_checks", "QuasiStaticWarning"),
     "enable_compilation_cache": ("_runtime.cache", "enable_compilation_cache"),
     "enable_float64": ("_runtime.precision", "enable_float64"),
@@ -237,6 +246,7 @@ if TYPE_CHECKING:
     from . import _resolution as resolution  # noqa: E402
     from ._bounce import BounceStop  # noqa: E402
     from ._checks import QuasiStaticWarning  # noqa: E402
+    from .calibration import FilmData, FitResult, film_data, fit  # noqa: E402
     from ._finite_differences import GradientCheck, central_difference, check_gradient, fd_step  # noqa: E402
     from ._gradients import (  # noqa: E402
         scene_model,

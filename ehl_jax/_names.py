@@ -12,6 +12,8 @@ from __future__ import annotations
 __all__ = [
     "DIMENSIONLESS_FIELDS",
     "FILM_NAMES",
+    "FIT_GRID",
+    "FIT_MODES",
     "FLUID_NAMES",
     "KNUDSEN_VALID_MAX",
     "LARGE_GRID",
@@ -86,6 +88,11 @@ KNUDSEN_VALID_MAX = {"none": 0.01, "first-order": 0.1, "veijola": 880.0}
 # the quasi-static film's limit: an inertial stress phi^(6/5) of 0.02 (docs/model.md#film-choice)
 PHI_LIMIT = 0.02 ** (5 / 6)
 # the elastomer hemisphere of ehl_jax.scenes.default_scene (SI units)
+# the calibration's default grid (ehl_jax.fit, ehl-jax fit: 64 clustered cells; docs/benchmarks.md,
+# Calibration) and the AD modes of its Jacobian
+FIT_GRID = 64
+FIT_MODES = ("auto", "forward", "reverse")
+
 SCENE_DEFAULTS = dict(
     radius=7.1e-3, young=1.1e6, poisson=0.47, density=1140.0, viscosity=1.81e-5, approach_speed=0.05
 )

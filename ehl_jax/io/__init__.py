@@ -1,5 +1,5 @@
-"""Files of runs: result.json and result.npz, gradient.json, settings, the figures, and the
-tip's mesh (tip.stl, its profile table tip.csv and its mould)."""
+"""Files of runs: result.json and result.npz, gradient.json, settings, the figures, a fit's
+data and record (fit.json, fit.png), and the tip's mesh (tip.stl, its profile table tip.csv and its mould)."""
 
 from ._files import (
     SCALAR_FIELDS,
@@ -16,6 +16,7 @@ from ._files import (
     write_gradient,
     write_result,
 )
+from ._fit_files import fit_figure, fit_record, read_film_csv, write_fit
 from ._json import _jsonable as jsonable
 from ._mesh import (
     MouldMesh,
@@ -50,6 +51,10 @@ __all__ = [
     "check_out_dir",
     "check_writable_dir",
     "bounce_to_dict",
+    "fit_figure",
+    "fit_record",
+    "read_film_csv",
+    "write_fit",
     "plot_bounce",
     "write_bounce",
     "config_from_settings",

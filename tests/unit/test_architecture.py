@@ -33,7 +33,7 @@ LAYERS = {
     5: ("ehl_jax._results", "ehl_jax._objectives"),
     6: ("ehl_jax._simulate",),
     7: ("ehl_jax._gradients", "ehl_jax._resolution", "ehl_jax._sweep"),
-    8: ("ehl_jax._finite_differences", "ehl_jax._sensitivity"),
+    8: ("ehl_jax._finite_differences", "ehl_jax._sensitivity", "ehl_jax.calibration"),
     9: ("ehl_jax",),
     10: ("ehl_jax.io",),
     11: ("ehl_jax.studies", "ehl_jax.distributed"),
