@@ -246,7 +246,6 @@ if TYPE_CHECKING:
     from . import _resolution as resolution  # noqa: E402
     from ._bounce import BounceStop  # noqa: E402
     from ._checks import QuasiStaticWarning  # noqa: E402
-    from .calibration import FilmData, FitResult, film_data, fit  # noqa: E402
     from ._finite_differences import GradientCheck, central_difference, check_gradient, fd_step  # noqa: E402
     from ._gradients import (  # noqa: E402
         scene_model,
@@ -312,3 +311,4 @@ if TYPE_CHECKING:
     from ._solver.rosenbrock import AbstractRosenbrock, Rodas4, Rodas5P  # noqa: E402
     from ._status import Status  # noqa: E402
     from ._sweep import SweepResult, sweep  # noqa: E402
+    from .calibration import FilmData, FitResult, film_data, fit  # noqa: E402

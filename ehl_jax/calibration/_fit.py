@@ -28,7 +28,7 @@ from .._model.film_spec import film_validity
 from .._model.scales import Scene, scales
 from .._names import FIT_GRID
 from .._operators.films import checked_film
-from .._resolution import auto_resolution
+from .._resolution import auto_resolution, dry_impact
 from .._simulate import check_scene
 from .._solve import SolverConfig
 from ._data import FilmData
@@ -59,8 +59,28 @@ def _check_radii(data: FilmData, model, length: float) -> None:
     if beyond.size:
         i = beyond[0]
         raise ValueError(
-            f"r_m[{i}] = {float(data.r[i])!r}: beyond the model's film, which ends at R_out = {r_out:.4g} m at the "
-            "start values; drop the samples outside it or give the scene's body_radius"
+            f"r_m[{i}] = {float(data.r[i])!r}: beyond the model's film, which ends at R_out = {r_out:.4g} m "
+            "at the start values; drop the samples outside it or give the scene's body_radius"
+        )
+
+
+# a data span beyond this many times dry contact's approach (D(0) + t*) is refused before any solve
+SPAN_LIMIT = 3.0
+
+
+def _check_span(data: FilmData, scene, start_scales, config) -> None:
+    """Data spanning far more time than the approach are refused before anything is compiled (the
+    exact check follows the first run: ``scan_offset``)."""
+    dry = dry_impact(
+        min(max(float(scene.n), 1.0), 16.0), float(start_scales.stokes), float(config.initial_position)
+    )
+    approach = dry.t_end * float(start_scales.time)
+    span = float(data.t[-1] - data.t[0])
+    if span > SPAN_LIMIT * approach:
+        raise ValueError(
+            f"times: the data span {span:.4g} s, more than {SPAN_LIMIT:g} times the approach to rebound "
+            f"onset at the start values (about {approach:.4g} s, dry contact's); the fit covers the "
+            "approach only: drop the samples outside it, or start nearer the values that made the data"
         )
 
 
@@ -163,6 +183,7 @@ def fit(
         raise ValueError(
             "restitution: give the gaps' sigma_m too, so that the two kinds of data can be weighed"
         )
+    _check_span(data, scene, start_scales, config)
     model = scene_model(scene, grid)
     _check_radii(data, model, float(start_scales.radius))
     film_model = FilmModel(data, scene, p, model, config, film, mode)

@@ -138,7 +138,8 @@ def parameters(
     Args:
         scene: the start ``Scene``.
         fit: the names of the scene fields or profile parameters to fit (``t_offset`` among them
-            is the clock offset, fitted anyway unless ``fit_offset`` is False).
+            is the clock offset, fitted anyway unless ``fit_offset`` is False); none with the
+            offset fitted: the offset alone.
         offset: the offset's start (or fixed) value [s].
         time_scale: T0 [s], the offset's unit in x.
         fit_offset: whether the offset is fitted.
@@ -148,19 +149,19 @@ def parameters(
         The ``Parameters``.
 
     Raises:
-        ValueError: naming the parameter: ``fit`` names none, one twice, or one that is no scene
-            field or profile parameter, or one whose value is not a positive number; a bound of
-            a parameter not fitted, not a pair, not above zero (for a scene parameter) or not on
-            both sides of the start value.
+        ValueError: naming the parameter: ``fit`` names none (and the offset is not fitted), one
+            twice, or one that is no scene field or profile parameter, or one whose value is not a
+            positive number; a bound of a parameter not fitted, not a pair, not above zero (for a
+            scene parameter) or not on both sides of the start value.
     """
     names = (fit,) if isinstance(fit, str) else tuple(fit)
     if OFFSET in names:
         fit_offset = True
         names = tuple(name for name in names if name != OFFSET)
-    if not names:
+    if not names and not fit_offset:
         raise ValueError("fit=(): name at least one scene field or profile parameter, e.g. fit=('e_star',)")
     try:
-        names, paths = check_wrt(scene, names)
+        names, paths = check_wrt(scene, names) if names else ((), ())
     except ValueError as exc:
         raise ValueError(str(exc).replace("wrt=", "fit=", 1)) from None
     start = []

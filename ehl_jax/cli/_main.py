@@ -18,6 +18,9 @@ Commands:
     export-profile  a profile table FILE.csv (r, z in metres) as tip.stl (the closed body of
                revolution, in mm, to print), tip.csv (the profile at the mesh's rings, in mm)
                and with --mould mould.stl (the mould's negative), in --out DIR.
+    fit        scene parameters (--fit e_star,viscosity) fitted to a measured film (--data
+               FILE.csv: t_s, r_m, h_m[, sigma_m]), with standard errors, correlations and
+               identifiability; writes fit.json, fit.png and scene.json (simulate --config).
     mesh       a tip profile (--profile FILE.csv, or --n --k --radius) as a closed STL mesh of its
                body of revolution, in mm, one file (ehl_jax.io.write_stl).
 
@@ -50,6 +53,7 @@ from ._common import (
     load_config,
     usage_error,
 )
+from ._fit import _add_fit
 from ._flags import flags_of
 from ._gradient import _add_gradient
 from ._mesh import add_export_profile, add_mesh
@@ -68,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_simulate(sub)
     add_bounce(sub)
     _add_gradient(sub)
+    _add_fit(sub)
     _add_reproduce(sub)
     _add_sweep(sub)
     _add_warmup(sub, build_parser)

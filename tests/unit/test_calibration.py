@@ -73,7 +73,7 @@ def test_parameter_map_round_trips_and_maps_bounds():
     "fit, kwargs, message",
     [
         (("young",), {}, r"fit='young': allowed are approach_speed, mass, e_star, viscosity"),
-        ((), {}, "name at least one scene field"),
+        ((), {"fit_offset": False}, "name at least one scene field"),
         (("e_star", "e_star"), {}, "named twice"),
         (("e_star",), {"bounds": {"mass": (1e-4, 1e-3)}}, r"bounds\['mass'\]: not a fitted parameter"),
         (
