@@ -19,6 +19,7 @@ nav:
       - Design under a pressure cap: tasks/pressure_cap.md
       - Map restitution over speed: tasks/restitution.md
       - Run a sweep on a cluster: tasks/cluster_sweep.md
+      - Calibrate a scene from a measured film: tasks/calibrate.md
   - Guide: guide.md
   - Model: model.md
   - Validation: validation.md

@@ -28,7 +28,11 @@ def _reference(scene, frames_T, radii_L, sigma, seed):
     sc = ehl_jax.scales(scene)
     T, H, L = float(sc.time), float(sc.height), float(sc.radius)
     config = ehl_jax.SolverConfig(
-        solver=ehl_jax.kvaerno5_solver(), rtol=1e-8, atol=1e-8, max_steps=16384, save_times=tuple(frames_T)
+        solver=ehl_jax.kvaerno5_solver(),
+        rtol=1e-8,
+        atol=1e-8,
+        max_steps=16384,
+        save_times=tuple(float(t) for t in frames_T),
     )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
