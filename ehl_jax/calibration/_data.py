@@ -98,12 +98,13 @@ def film_data(t_s, r_m, h_m, sigma_m=None, *, restitution=None) -> FilmData:
     """The measured film from its columns, checked (docs/model.md#calibration).
 
     Args:
-        t_s: the sample times [s] on any clock, sorted (non-decreasing); samples at one time are
+        t_s (ArrayLike): the sample times [s] on any clock, sorted (non-decreasing); samples at one time are
             one frame.
-        r_m: the radius of each sample [m] (>= 0; 0 is the axis).
-        h_m: the measured gap of each sample [m] (> 0).
-        sigma_m: the standard deviation of each gap [m] (> 0), a number for all of them, or None.
-        restitution: a measured coefficient of restitution e, or (e, sigma_e), or None.
+        r_m (ArrayLike): the radius of each sample [m] (>= 0; 0 is the axis).
+        h_m (ArrayLike): the measured gap of each sample [m] (> 0).
+        sigma_m (ArrayLike | float | None): the standard deviation of each gap [m] (> 0), a number
+            for all of them, or None.
+        restitution (float | tuple | None): a measured coefficient of restitution e, or (e, sigma_e), or None.
 
     Returns:
         The ``FilmData``.

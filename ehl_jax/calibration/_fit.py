@@ -134,7 +134,8 @@ def fit(
         grid: the grid (default ``GridConfig(n_cells=64)``), built at the start scene, rebuilt at
             the estimate.
         config: the solver settings (default ``SolverConfig()``); its adjoint is set by ``mode``.
-        film: the film model in the start scene's groups (None: incompressible), held fixed.
+        film (AbstractFilm | None): the film model in the start scene's groups (None:
+            incompressible), held fixed.
         mode: the Jacobian's AD mode: 'auto' (forward when unknowns <= samples), 'forward' or
             'reverse'.
         max_evaluations: the most residual evaluations of one solve (>= 2).

@@ -34,7 +34,7 @@ def read_film_csv(path, *, restitution=None, name: str = "--data") -> FilmData:
     Args:
         path (str | os.PathLike): FILE.csv: rows ``t_s, r_m, h_m`` or ``t_s, r_m, h_m, sigma_m`` in
             SI units, sorted by time; an optional header line with those names; '#' comments.
-        restitution: a measured restitution e or (e, sigma_e), or None.
+        restitution (float | tuple | None): a measured restitution e or (e, sigma_e), or None.
         name: how the messages name the file's flag.
 
     Returns:
@@ -125,7 +125,7 @@ def fit_record(result: FitResult, **extra) -> dict:
 
     Args:
         result: the fit.
-        **extra: further entries.
+        **extra (object): further entries.
 
     Returns:
         The JSON-ready dict.
@@ -212,7 +212,7 @@ def write_fit(result: FitResult, out_dir, **extra) -> tuple[Path, Path]:
     Args:
         result: the fit.
         out_dir (str | os.PathLike): the folder (created if missing).
-        **extra: further entries of fit.json.
+        **extra (object): further entries of fit.json.
 
     Returns:
         The two paths.
