@@ -72,7 +72,8 @@ def test_one_parameter_fit_recovers_e_star_and_the_cli_writes_its_files(tmp_path
     assert result.cost["mode"] == "forward" and result.cost["simulator_calls"] >= result.cost["iterations"]
     csv = tmp_path / "film.csv"
     csv.write_text(
-        "t_s,r_m,h_m,sigma_m\n" + "".join(f"{a!r},{b!r},{c!r},{sigma!r}\n" for a, b, c in zip(t, r, h))
+        "t_s,r_m,h_m,sigma_m\n"
+        + "".join(f"{float(a)!r},{float(b)!r},{float(c)!r},{sigma!r}\n" for a, b, c in zip(t, r, h))
     )
     out = tmp_path / "fit"
     argv = [
