@@ -15,7 +15,13 @@ likelihood of e_star (the 1-parameter fit's cost at fixed e_star, the offset ref
 the Gauss-Newton interval on one draw. Cost (iterations, simulator calls, wall time) per fit is
 recorded. Writes calibration_coverage.json and .png.
 
-    python benchmarks/studies/calibration_coverage.py [--quick] [--draws 20]
+    python benchmarks/studies/calibration_coverage.py [--quick] [--draws 20] [--draws3 K]
+        [--levels 1.0,...] [--levels3 1.0,...] [--grid N]
+
+--levels runs a subset of the noise levels (each level's draws are the same whichever levels
+run); --draws3 and --levels3 run the 3-parameter fit on fewer draws and levels than the
+1-parameter one (a reduced preset for a slower machine, e.g. --draws3 8 --levels3 1.0); --grid
+sets the fit's cells (default the fit's 64; the outputs then end in _gridN).
 """
 
 from __future__ import annotations
@@ -100,9 +106,9 @@ def start_scene(truth, names):
     )
 
 
-def one_fit(data, truth, names, truths):
+def one_fit(data, truth, names, truths, grid=None):
     start = time.perf_counter()
-    result = ehl_jax.fit(data, start_scene(truth, names), names)
+    result = ehl_jax.fit(data, start_scene(truth, names), names, grid=grid)
     wall = time.perf_counter() - start
     inside = {
         name: bool(abs(result.estimate[name] - truths[name]) <= 2 * result.stderr[name]) for name in truths
@@ -123,7 +129,7 @@ def one_fit(data, truth, names, truths):
     ), result
 
 
-def profile_likelihood(data, truth, result, points: int = 7):
+def profile_likelihood(data, truth, result, points: int = 7, grid=None):
     """The 1-parameter fit's chi2 at fixed e_star over estimate +- 3 stderr (the offset refitted):
     where chi2 - chi2_min = 4, the profile's 2-sigma interval."""
     e_hat, se = result.estimate["e_star"], result.stderr["e_star"]
@@ -138,7 +144,7 @@ def profile_likelihood(data, truth, result, points: int = 7):
             e_star=float(value),
             viscosity=float(truth.viscosity),
         )
-        fixed = ehl_jax.fit(data, scene, ("t_offset",), offset=result.estimate["t_offset"])
+        fixed = ehl_jax.fit(data, scene, ("t_offset",), offset=result.estimate["t_offset"], grid=grid)
         chi2.append(fixed.chi2)
     chi2 = np.array(chi2)
     # the 2-sigma interval of the profile: the quadratic fitted to chi2(e) crossing its minimum + 4
@@ -156,13 +162,34 @@ def profile_likelihood(data, truth, result, points: int = 7):
 
 def main(argv=None) -> int:
     parser = benchmark_parser(__doc__.splitlines()[0], "3 draws at one noise level, the 1-parameter fit")
-    parser.add_argument("--draws", type=int, default=20)
+    parser.add_argument("--draws", type=int, default=20, help="noise draws per level (default 20)")
+    parser.add_argument(
+        "--draws3", type=int, default=None, help="draws per level of the 3-parameter fit (default --draws)"
+    )
+    parser.add_argument(
+        "--levels3",
+        default=None,
+        help="noise levels [um] of the 3-parameter fit, comma-separated (default all of "
+        + str(NOISE_UM)
+        + ")",
+    )
+    parser.add_argument(
+        "--levels", default=None, help="the noise levels [um] run, a subset of " + str(NOISE_UM)
+    )
+    parser.add_argument("--grid", type=int, default=None, help="the fit's cells (default the fit's own)")
     args = parser.parse_args(argv)
     ehl_jax.enable_float64()
     pin_one_core()
     draws = 3 if args.quick else args.draws
     noise_levels = NOISE_UM[:1] if args.quick else NOISE_UM
+    if args.levels is not None:
+        noise_levels = tuple(v for v in NOISE_UM if v in {float(q) for q in args.levels.split(",")})
     fits = {"1": FITS["1"]} if args.quick else FITS
+    draws_of = {"1": draws, "3": draws if args.draws3 is None else args.draws3}
+    levels3 = noise_levels if args.levels3 is None else tuple(float(v) for v in args.levels3.split(","))
+    levels_of = {"1": noise_levels, "3": tuple(v for v in noise_levels if v in levels3)}
+    cells = ehl_jax.calibration._fit.DEFAULT_FIT_GRID if args.grid is None else args.grid
+    grid = ehl_jax.GridConfig(n_cells=cells)
     truth = truth_scene()
     sc = ehl_jax.scales(truth)
     t_data, t_model, r = samples(truth)
@@ -187,31 +214,39 @@ def main(argv=None) -> int:
         frames_T=FRAMES_T.tolist(),
         radii_L=RADII_L.tolist(),
         reference=dict(solver="Kvaerno5", rtol=1e-8, cells=200, grid="uniform", wall_s=reference_s),
-        fit_grid=ehl_jax.calibration._fit.DEFAULT_FIT_GRID,
+        fit_grid=cells,
         noise_um=list(noise_levels),
         draws=draws,
+        draws_per_fit={key: draws_of[key] for key in fits},
+        noise_um_per_fit={key: list(levels_of[key]) for key in fits},
         fits={},
+        complete=False,
     )
+    stem = "calibration_coverage" + ("_quick" if args.quick else "") + (f"_grid{cells}" if args.grid else "")
     rng = np.random.default_rng(7)
-    noise = {level: rng.standard_normal((draws, r.size)) for level in noise_levels}
+    # the draws of every level, whichever levels run (the same draws in a run of fewer levels)
+    noise = {level: rng.standard_normal((max(draws_of.values()), r.size)) for level in NOISE_UM}
     profile_done = False
     for key, names in fits.items():
         truths = {name: truths_all[name] for name in names + ("t_offset",)}
         # the model's own error: the fit to the noise-free reference (sigma 0.25 um for the weights)
         data = ehl_jax.film_data(t_data, r, clean, NOISE_UM[-1] * 1e-6)
-        noise_free, _ = one_fit(data, truth, names, truths)
+        noise_free, _ = one_fit(data, truth, names, truths, grid)
         record = dict(parameters=list(names), noise_free=noise_free, levels={})
         print(
             f"fit {key}: noise-free estimate {noise_free['estimate']} ({noise_free['wall_s']:.1f} s)",
             flush=True,
         )
-        for level in noise_levels:
+        for level in levels_of[key]:
             rows = []
-            for d in range(draws):
+            for d in range(draws_of[key]):
                 h = clean + level * 1e-6 * noise[level][d]
                 data = ehl_jax.film_data(t_data, r, h, level * 1e-6)
-                row, result = one_fit(data, truth, names, truths)
+                row, result = one_fit(data, truth, names, truths, grid)
                 rows.append(row)
+                record["levels"][str(level)] = dict(partial=True, draws=rows)
+                out["fits"][key] = record
+                write_json(args.out / f"{stem}.json", out)  # a run stopped early keeps its draws
                 print(
                     f"  fit {key} sigma {level} um draw {d}: inside {row['inside']} "
                     f"estimate {row['estimate']} stderr {row['stderr']} "
@@ -219,11 +254,14 @@ def main(argv=None) -> int:
                     flush=True,
                 )
                 if key == "1" and not profile_done:
-                    record["profile_likelihood"] = profile_likelihood(data, truth, result)
+                    record["profile_likelihood"] = profile_likelihood(data, truth, result, grid=grid)
                     profile_done = True
             coverage = {name: float(np.mean([row["inside"][name] for row in rows])) for name in truths}
             width = {name: float(np.mean([4 * row["stderr"][name] for row in rows])) for name in truths}
             record["levels"][str(level)] = dict(
+                draws_count=len(rows),
+                inside_count={name: int(sum(row["inside"][name] for row in rows)) for name in truths},
+                converged_count=int(sum(row["converged"] for row in rows)),
                 coverage=coverage,
                 mean_interval_width=width,
                 mean_relative_width={name: width[name] / truths[name] for name in names},
@@ -233,10 +271,15 @@ def main(argv=None) -> int:
                 wall_s_median=float(np.median([row["wall_s"] for row in rows])),
                 draws=rows,
             )
+            out["fits"][key] = record
+            # written after every level, so that a run stopped early keeps what it measured
+            out["wall_s"] = time.perf_counter() - started
+            write_json(args.out / f"{stem}.json", out)
         out["fits"][key] = record
     out["wall_s"] = time.perf_counter() - started
-    path = write_json(args.out / f"calibration_coverage{'_quick' if args.quick else ''}.json", out)
-    _figure(out, args.out / f"calibration_coverage{'_quick' if args.quick else ''}.png")
+    out["complete"] = True
+    path = write_json(args.out / f"{stem}.json", out)
+    _figure(out, args.out / f"{stem}.png")
     print(f"wrote {path}")
     return 0
 
@@ -257,7 +300,8 @@ def _figure(out, path):
     axes[1].set_ylim(0, 1.05)
     axes[1].set_xscale("log")
     axes[1].set_xlabel("noise sigma [um]")
-    axes[1].set_ylabel(f"coverage of the 2-sigma interval ({out['draws']} draws)")
+    counts = ", ".join(f"{key}-parameter {n}" for key, n in out["draws_per_fit"].items())
+    axes[1].set_ylabel(f"coverage of the 2-sigma interval (draws: {counts})", fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
