@@ -26,6 +26,10 @@ __all__ = [
     "validity",
     "explicit_grid",
     "bounce_grid",
+    "FilmData",
+    "FitResult",
+    "film_data",
+    "fit",
     "AbstractProfile",
     "AbstractRosenbrock",
     "BernsteinProfile",
@@ -118,6 +122,11 @@ _LAZY = {
     "dry_contact": ("", "_operators.dry_contact"),
     "resolution": ("", "_resolution"),
     "scenes": ("", "_model.scenes"),
+    "calibration": ("", "calibration"),
+    "FilmData": ("calibration", "FilmData"),
+    "FitResult": ("calibration", "FitResult"),
+    "film_data": ("calibration", "film_data"),
+    "fit": ("calibration", "fit"),
     "QuasiStaticWarning": ("_checks", "QuasiStaticWarning"),
     "enable_compilation_cache": ("_runtime.cache", "enable_compilation_cache"),
     "enable_float64": ("_runtime.precision", "enable_float64"),
@@ -304,3 +313,4 @@ if TYPE_CHECKING:
     from ._solver.rosenbrock import AbstractRosenbrock, Rodas4, Rodas5P  # noqa: E402
     from ._status import Status  # noqa: E402
     from ._sweep import SweepResult, sweep  # noqa: E402
+    from .calibration import FilmData, FitResult, film_data, fit  # noqa: E402

@@ -46,6 +46,7 @@ SCRIPTS = {
     "suction_minimum": "suction_minimum_quick.json",
     "observed_order": "observed_order_quick.json",
     "bounce_status_map": "bounce_status_map_quick.json",
+    "calibration_coverage": "calibration_coverage_quick.json",
 }
 # the accuracy, convergence and physics studies (and the finished solver studies) live in benchmarks/studies/
 STUDIES = {
@@ -70,6 +71,7 @@ STUDIES = {
     "suction_minimum",
     "observed_order",
     "bounce_status_map",
+    "calibration_coverage",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -122,6 +124,7 @@ SLOW = {
     "suction_minimum",
     "observed_order",
     "bounce_status_map",
+    "calibration_coverage",
 }
 
 
