@@ -37,11 +37,13 @@ __all__ = [
     "GapGuard",
     "GradientResult",
     "GridConfig",
+    "GridTrial",
     "OBJECTIVES",
     "Observables",
     "PowerLaw",
     "QuasiStaticWarning",
     "RadialGrid",
+    "Refinement",
     "Rodas4",
     "Rodas5P",
     "Scales",
@@ -81,6 +83,7 @@ __all__ = [
     "power_law_forcing",
     "profile_forcing",
     "quasi_static_phi",
+    "refine_grid",
     "resolution",
     "resolve",
     "scales",
@@ -90,6 +93,7 @@ __all__ = [
     "film_validity",
     "outer_film_check",
     "simulate_dimensionless",
+    "simulate_refined",
     "smooth_bubble_volume",
     "smooth_contact_area",
     "sealed_volume",
@@ -170,6 +174,10 @@ _LAZY = {
     "DryImpact": ("_resolution", "DryImpact"),
     "auto_resolution": ("_resolution", "auto_resolution"),
     "resolve": ("_resolution", "resolve"),
+    "GridTrial": ("_resolution", "GridTrial"),
+    "Refinement": ("_resolution", "Refinement"),
+    "refine_grid": ("_resolution", "refine_grid"),
+    "simulate_refined": ("_resolution", "simulate_refined"),
     "GapGuard": ("_model.jacobian", "GapGuard"),
     "ehl_jacobian": ("_model.jacobian", "ehl_jacobian"),
     "SimulationResult": ("_results", "SimulationResult"),
@@ -273,7 +281,15 @@ if TYPE_CHECKING:
         TwoPower,
         normalised_k,
     )
-    from ._resolution import DryImpact, auto_resolution, resolve  # noqa: E402
+    from ._resolution import (  # noqa: E402
+        DryImpact,
+        GridTrial,
+        Refinement,
+        auto_resolution,
+        refine_grid,
+        resolve,
+        simulate_refined,
+    )
     from ._results import BounceResult, BounceSeries, SimulationResult, TimeSeries  # noqa: E402
     from ._runtime.cache import enable_compilation_cache  # noqa: E402
     from ._runtime.cores import limit_cores  # noqa: E402

@@ -33,6 +33,8 @@ __all__ = [
 # ehl_jax.auto_resolution and the command lines give a grid of more than LARGE_GRID cells
 MAX_STEPS = 4096
 LARGE_GRID, LARGE_GRID_MAX_STEPS = 400, 16384
+# the most cells the grid refinement of an under-resolved run may use (ehl_jax.refine_grid, --max-grid)
+REFINE_MAX_CELLS = 1600
 TIGHT_RTOL = 1e-8
 
 

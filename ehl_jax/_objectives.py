@@ -105,7 +105,7 @@ class GradientResult(eqx.Module):
     @property
     def ok(self) -> bool:
         """Whether the run succeeded: rebound or contact, or a bounce's separated, captured or stopped."""
-        return self.status in ("rebound", "contact") or Status[self.status] in BOUNCE_SUCCESSES
+        return Status[self.status].ok or Status[self.status] in BOUNCE_SUCCESSES
 
 
 def objective_function(objective) -> Callable[[Observables], jax.Array]:

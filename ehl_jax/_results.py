@@ -7,6 +7,8 @@ model.md#system, #bubble, #bounce).
 
 from __future__ import annotations
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -24,6 +26,7 @@ __all__ = [
     "TimeSeries",
     "SimulationResult",
     "build_result",
+    "with_failure",
     "SCALAR_FIELDS",
     "BounceSeries",
     "BounceResult",
@@ -195,7 +198,8 @@ class SimulationResult(eqx.Module):
 
     Attributes:
         status: 'rebound', 'contact', 'max_steps', 'failed', 'max_time', 'negative_gap',
-            'non_finite'; only the first two are successes.
+            'non_finite', or 'under_resolved' (set by ``simulate_refined`` only); only the first
+            two are successes.
         message: what the status means (with diffrax's message for 'failed').
         n: the reference exponent of the profile.
         stokes: St.
@@ -265,8 +269,8 @@ class SimulationResult(eqx.Module):
 
     @property
     def ok(self) -> bool:
-        """Whether the run ended in rebound or contact."""
-        return self.status in ("rebound", "contact")
+        """Whether the run ended in rebound or contact (``Status.ok``: ``SUCCESSES``)."""
+        return Status[self.status].ok
 
     def si(self):
         """The end state in SI units (docs/model.md#scales).
@@ -488,6 +492,34 @@ def build_result(
         bubble_volume_physical=physical if ok else None,
         observables=obs,
         film_model=film_model,
+    )
+
+
+def with_failure(result: SimulationResult, status: Status, detail: str) -> SimulationResult:
+    """``result`` with a status that is not a success, and the NaN volumes every such run has
+    (docs/model.md#system, events and statuses).
+
+    Args:
+        result: a run's result.
+        status: the new status (not in ``SUCCESSES``).
+        detail: appended to the status's message, after '; '.
+
+    Returns:
+        The ``SimulationResult`` with ``status``, the message ``status.message; detail``, NaN
+        bubble volumes and dimple depth (also in ``observables``), no physical bubble volume.
+    """
+    nan = float("nan")
+    obs = result.observables
+    if obs is not None:
+        obs = eqx.tree_at(lambda o: [getattr(o, name) for name in _FAILED_NAN], obs, [nan] * len(_FAILED_NAN))
+    return dataclasses.replace(
+        result,
+        status=status.name,
+        message=f"{status.message}; {detail}",
+        bubble_volume=nan,
+        dimple_depth=nan,
+        bubble_volume_physical=None,
+        observables=obs,
     )
 
 

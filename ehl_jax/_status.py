@@ -31,6 +31,9 @@ class Status(enum.IntEnum):
         captured: 8, (bounce) V fell back through 0, or stalled below 0.01 V0, before the body
             left the film.
         stopped: 9, (bounce) stopped at the requested time or gap.
+        under_resolved: 10, the grid refinement (``ehl_jax.simulate_refined``) ended with a neck
+            narrower than ``NECK_CELLS_MIN`` cells, or a contact whose time or radius moved by
+            more than the accuracy between its last two grids, on the finest grid allowed.
     """
 
     rebound = 0
@@ -43,6 +46,7 @@ class Status(enum.IntEnum):
     separated = 7
     captured = 8
     stopped = 9
+    under_resolved = 10
 
     @property
     def message(self) -> str:
@@ -69,6 +73,9 @@ STATUS_MESSAGES = {
         "captured: V fell back through 0, or stalled below 0.01 V0, before the body left the film (e = 0)"
     ),
     Status.stopped: "stopped at the requested time or gap (e = V / V0 there)",
+    Status.under_resolved: (
+        "under-resolved: the finest grid allowed did not resolve the neck or converge the contact"
+    ),
 }
 
 SUCCESSES = frozenset({Status.rebound, Status.contact})
