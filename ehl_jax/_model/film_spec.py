@@ -14,10 +14,25 @@ import equinox as eqx
 from .._checks import check_finite, check_nonnegative, check_positive
 from .._names import KNUDSEN_VALID_MAX
 from .._operators.films import AMBIENT_PRESSURE, GAS_VISCOSITY, AbstractFilm, Fluid, scene_film
-from .film_choice import DEFAULT_ACCURACY, FilmChoice, _fluid, choose_film
+from .film_choice import (
+    DEFAULT_ACCURACY,
+    FilmChoice,
+    _fluid,
+    choose_film,
+    estimated_h_min,
+    estimated_neck_knudsen,
+)
 from .scales import Scene, scales
 
-__all__ = ["FilmSpec", "film_for", "film_record", "film_validity", "film_warnings", "validity"]
+__all__ = [
+    "FilmSpec",
+    "film_for",
+    "film_record",
+    "film_validity",
+    "film_warnings",
+    "neck_estimate",
+    "validity",
+]
 
 
 def film_warnings(record: dict, choice: FilmChoice | None = None) -> list[str]:
@@ -196,6 +211,32 @@ def film_for(
         slip=slip,
     )
     return FilmSpec(kind, slip if kind == "gas" else "none", model, record, choice)
+
+
+def neck_estimate(scene: Scene, spec: FilmSpec) -> float | None:
+    """The chooser's estimate of the neck gap h / H of a gas film's approach (docs/model.md#film-choice).
+
+    The incompressible neck h_min / H = ``estimated_h_min(St)`` and its Knudsen number
+    Kn = lambda / (H h_min); under slip the neck thins to h_min Kn / Kn_slip with Kn_slip =
+    ``estimated_neck_knudsen(Kn, slip)`` (the numbers ``choose_film`` chooses with). Pure.
+
+    Args:
+        scene: the physical scene (SI units).
+        spec: its film (``film_for``).
+
+    Returns:
+        The estimate of h / H for the gas film, or None for any other film (or a gas without a
+            mean free path).
+    """
+    fluid = spec.fluid or {}
+    if spec.name != "gas" or not fluid.get("mean_free_path"):
+        return None
+    sc = scales(scene)
+    h_min = estimated_h_min(float(sc.stokes))
+    knudsen = float(fluid["mean_free_path"]) / float(sc.height) / h_min
+    if spec.slip == "none" or knudsen == 0.0:
+        return h_min
+    return h_min * knudsen / estimated_neck_knudsen(knudsen, spec.slip)
 
 
 def film_validity(scene: Scene, result) -> dict:

@@ -12,7 +12,14 @@ from __future__ import annotations
 import math
 
 from . import _scene_args
-from ._flags import add_film_flags, add_numerics_flags, add_run_flags, add_scene_flags, write_flags
+from ._flags import (
+    add_film_flags,
+    add_numerics_flags,
+    add_refine_flags,
+    add_run_flags,
+    add_scene_flags,
+    write_flags,
+)
 
 __all__ = ["add_bounce", "cmd_bounce"]
 
@@ -122,6 +129,8 @@ def _outer_film(args, scene, n, stokes, grid, config, stops, result, film=None, 
 
 
 def cmd_bounce(args) -> int:
+    import dataclasses
+
     import ehl_jax
     from ehl_jax._units import printable
     from ehl_jax.io import atomic_dir, config_to_dict, plot_bounce, versions, write_bounce
@@ -131,7 +140,10 @@ def cmd_bounce(args) -> int:
     film, fluid, choice = _scene_args.film_parts(spec)
     solid = _scene_args.check_solid(args, scene)
     notes: list[str] = []  # result.json's "warnings": every 'warning:' line of the run
+    args.grid = _scene_args.DEFAULT_GRID if args.grid is None else args.grid
+    _scene_args.neck_atol(args, scene, spec, notes)
     grid, config = _scene_args._configs(args, notes=notes)
+    refine = _scene_args.refine_options(args)
     stops = _stops(args)
     out = _scene_args._out(args)
     if not (math.isfinite(args.accuracy) and args.accuracy > 0):
@@ -150,7 +162,14 @@ def cmd_bounce(args) -> int:
         "(first run compiles, ~15-25 s)",
         flush=True,
     )
-    result, wall_s = _scene_args._run_scene(scene, n, stokes, grid, config, film=film, notes=notes, **stops)
+    result, wall_s, refinement = _scene_args._run_scene(
+        scene, n, stokes, grid, config, film=film, notes=notes, refine=refine, **stops
+    )
+    if refinement is not None and refinement.refined:  # the grid and step limit of the last run
+        grid = dataclasses.replace(grid, n_cells=refinement.cells[-1])
+        if not refine["max_steps_given"]:
+            steps = _scene_args.default_max_steps(grid.n_cells, float(config.rtol))
+            config = dataclasses.replace(config, max_steps=steps)
     record = _scene_args.film_record(result, spec)
     print(printable(_summary(result, wall_s)))
     print(_scene_args.validity_lines(record, choice, solid, notes))
@@ -158,6 +177,7 @@ def cmd_bounce(args) -> int:
     extra = dict(
         wall_s=wall_s,
         config=config_to_dict(grid, config, scene),
+        refinement=None if refinement is None else refinement.as_dict(),
         versions=versions(),
         stop=dict(
             kind="separation"
@@ -180,7 +200,7 @@ def cmd_bounce(args) -> int:
         plot_bounce(result, tmp / "summary.png")
         write_flags(tmp, getattr(args, "flags", None))
     print(f"wrote {out / 'result.json'}, result.npz, summary.png")
-    return 0 if result.bounce.ok else 1
+    return 0 if result.ok and result.bounce.ok else 1
 
 
 def add_bounce(sub) -> None:
@@ -196,13 +216,14 @@ def add_bounce(sub) -> None:
     )
     add_scene_flags(p)
     add_film_flags(p)
-    add_numerics_flags(
+    num = add_numerics_flags(
         p,
         accuracy=0.01,
         accuracy_help="the accuracy of e: for --fluid without --film, the film model is chosen to meet it "
         "(docs/model.md#film-choice); for n < 4/3 without --body-radius, warn when 1.5 x R_out "
         "moves e by more than this",
     )
+    add_refine_flags(num)
     stop = p.add_argument_group("stop (instead of the return to D(0); give at most one)")
     stop.add_argument(
         "--stop-time",

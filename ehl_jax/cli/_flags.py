@@ -27,6 +27,7 @@ from ehl_jax._names import (
     LARGE_GRID,
     LARGE_GRID_MAX_STEPS,
     MAX_STEPS,
+    REFINE_MAX_CELLS,
     SCENE_DEFAULTS,
     SLIP_MODELS,
     SOLVER_NAMES,
@@ -42,6 +43,7 @@ __all__ = [
     "DEFAULT_STOKES",
     "add_film_flags",
     "add_numerics_flags",
+    "add_refine_flags",
     "add_run_flags",
     "add_scene_flags",
     "flags_of",
@@ -305,6 +307,29 @@ def add_numerics_flags(p, kind: str = "point", *, accuracy: float | None = None,
         "--accuracy", type=float, default=accuracy, metavar="A", help=f"{accuracy_help} (default {said})"
     )
     return num
+
+
+DEFAULT_MAX_GRID = REFINE_MAX_CELLS
+
+
+def add_refine_flags(group) -> None:
+    """--no-refine and --max-grid: the grid refinement of an under-resolved run
+    (``ehl_jax.refine_grid``; docs/model.md#resolution)."""
+    group.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="one run on --grid, as before: an under-resolved neck (fewer than 12 cells) is only warned of "
+        "(default: rerun on finer grids until it is resolved, and a contact once more on 1.5 x the cells; "
+        "exit 1 if --max-grid is reached first)",
+    )
+    group.add_argument(
+        "--max-grid",
+        type=int,
+        default=DEFAULT_MAX_GRID,
+        metavar="N",
+        help=f"the most cells the refinement may use (default {DEFAULT_MAX_GRID}, at most what the memory "
+        "allows)",
+    )
 
 
 def add_run_flags(p, default_out: str) -> None:

@@ -15,6 +15,7 @@ from ._flags import (
     ACCURACY_HELP,
     add_film_flags,
     add_numerics_flags,
+    add_refine_flags,
     add_run_flags,
     add_scene_flags,
     write_flags,
@@ -29,9 +30,13 @@ from ._scene_args import (
     _fmt,
     _out,
     _resolve_accuracy,
+    _run_scene,
     _scene,
     check_positive,
     check_solid,
+    default_max_steps,
+    neck_atol,
+    refine_options,
     warn,
 )
 
@@ -123,7 +128,7 @@ def _add_gradient(sub) -> None:
         action="store_true",
         help=("also central finite differences, step h = 1e-4 |x| (ehl_jax.check_gradient)"),
     )
-    add_numerics_flags(p, accuracy=None, accuracy_help=ACCURACY_HELP)
+    add_refine_flags(add_numerics_flags(p, accuracy=None, accuracy_help=ACCURACY_HELP))
     add_run_flags(p, DEFAULT_GRADIENT_OUT)
     p.set_defaults(func=_cmd_gradient)
 
@@ -154,8 +159,11 @@ def _objective(args, physical: bool) -> str:
 
 
 def _cmd_gradient(args) -> int:
+    import dataclasses
+
     import diffrax
     import equinox as eqx
+    import numpy as np
 
     import ehl_jax
     from ehl_jax._units import display_unit, printable
@@ -184,7 +192,10 @@ def _cmd_gradient(args) -> int:
         explicit = args.grid is not None
         args.grid = DEFAULT_GRID if args.grid is None else args.grid
         _resolve_accuracy(args, n_at, st_at, explicit, notes)
+    args.grid = DEFAULT_GRID if args.grid is None else args.grid
+    neck_atol(args, scene, spec, notes)
     grid, config = _configs(args, parameters=len(wrt) if args.mode == "forward" else 0, notes=notes)
+    refine = refine_options(args)
     out = _out(args)
     adjoint = diffrax.ForwardMode() if args.mode == "forward" else diffrax.RecursiveCheckpointAdjoint()
     config = eqx.tree_at(lambda c: c.adjoint, config, adjoint)
@@ -200,6 +211,17 @@ def _cmd_gradient(args) -> int:
         stokes = check_positive("stokes", DEFAULT_STOKES if args.stokes is None else args.stokes)
         scene = ehl_jax.DimensionlessScene(ehl_jax.PowerLaw(n), stokes)
         point = {"n": n, "stokes": stokes}
+    refinement = None
+    if refine is not None:  # the grid: a forward run, refined while its neck is under-resolved
+        print(f"checking the neck on N={grid.n_cells} (a forward run; --no-refine skips it)", flush=True)
+        forward, _, refinement = _run_scene(
+            scene if physical else None, n, stokes, grid, config, film=film, notes=notes, refine=refine
+        )
+        if refinement.refined:
+            grid = dataclasses.replace(grid, n_cells=refinement.cells[-1])
+            if not refine["max_steps_given"]:
+                steps = default_max_steps(grid.n_cells, float(config.rtol))
+                config = dataclasses.replace(config, max_steps=steps)
     # one grid for the run and the shifted runs of --check-fd, its clustering recorded as used
     grid = ehl_jax.explicit_grid(grid, float(scene.profile.reference_exponent), stokes)
     model = ehl_jax.discretise(grid, scene.profile, stokes, ehl_jax.scales(scene) if physical else None)
@@ -215,6 +237,11 @@ def _cmd_gradient(args) -> int:
     start = time.perf_counter()
     result = ehl_jax.value_and_grad(objective, scene, wrt, config=config, model=model, film=film)
     wall_s = time.perf_counter() - start
+    if refinement is not None and not refinement.resolved and result.ok:  # refined to its cap: no success
+        nan = {name: np.full(np.shape(value), np.nan)[()] for name, value in result.gradient.items()}
+        result = dataclasses.replace(
+            result, status=forward.status, message=forward.message, value=float("nan"), gradient=nan
+        )
     print(f"done in {wall_s:.2f} s")
 
     fd, rel_diff, steps = {}, {}, {}
@@ -260,6 +287,7 @@ def _cmd_gradient(args) -> int:
         ok=result.ok,
         mode=args.mode,
         wrt=list(wrt),
+        refinement=None if refinement is None else refinement.as_dict(),
         point=point,
     )
     if physical:

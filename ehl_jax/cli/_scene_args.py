@@ -356,40 +356,117 @@ def _resolve_accuracy(args, n, stokes, explicit_grid: bool, notes: list | None =
             setattr(args, name, getattr(config, name))
 
 
-def _resolution_warning(result, notes: list | None = None) -> None:
+def _resolution_warning(result, notes: list | None = None, refined: bool = False) -> None:
     """'warning:' lines on stderr (``warn``, into ``notes``) when the run's neck is under-resolved
-    (result.neck_cells < NECK_CELLS_MIN) and when its end gap has two necks within NECK_TIE of each
-    other (result.neck_tie)."""
+    (result.neck_cells < NECK_CELLS_MIN; with the --grid to rerun at unless the run was already
+    refined to its cap) and when its end gap has two necks within NECK_TIE of each other
+    (result.neck_tie)."""
     if result.under_resolved:
         cells = len(result.r)
-        warn(
-            f"{result.resolution_message}; rerun with more cells (--grid {2 * cells} or more, or --accuracy)",
-            notes,
+        remedy = (
+            "the refinement stopped at --max-grid (raise it)"
+            if refined
+            else f"rerun with more cells (--grid {2 * cells} or more, or --accuracy)"
         )
+        warn(f"{result.resolution_message}; {remedy}", notes)
     if result.neck_tie:
         warn(result.neck_message, notes)
 
 
-def _run_scene(scene, n, stokes, grid, config, film=None, notes: list | None = None, **stops):
-    """(result, wall seconds) of a dimensionless (scene None) or physical run; the model-validity
-    warnings (quasi-static, film) and the resolution's (``_resolution_warning``) are printed as
-    'warning:' lines on stderr and added to ``notes``; any other warning (the compilation cache's)
-    is printed only."""
+def refine_options(args) -> dict | None:
+    """The refinement of --no-refine / --max-grid (None: one run, today's behaviour), checked:
+    ``max_cells`` (--max-grid, at least --grid) and ``accuracy`` (--accuracy, else 0.01) for
+    ``ehl_jax.refine_grid``."""
+    if getattr(args, "no_refine", True):
+        return None
+    from ehl_jax._checks import check_count
+
+    max_cells = check_count("--max-grid", args.max_grid, minimum=16)
+    if max_cells < args.grid:
+        raise ValueError(f"--max-grid {max_cells}: must be at least --grid {args.grid}")
+    accuracy = getattr(args, "accuracy", None)
+    accuracy = 0.01 if accuracy is None else accuracy
+    if not (math.isfinite(accuracy) and 0 < accuracy < 1):
+        raise ValueError(f"--accuracy {accuracy!r}: must be in (0, 1)")
+    return dict(
+        max_cells=max_cells, accuracy=accuracy, max_steps_given=getattr(args, "max_steps", None) is not None
+    )
+
+
+def neck_atol(args, scene, spec, notes: list | None = None) -> None:
+    """Without --atol, a gas film's atol follows its expected neck: atol = min(rtol, rtol h_neck),
+    h_neck / H the chooser's estimate of the neck of the film model run
+    (``ehl_jax._model.film_spec.neck_estimate``), floored at 1e-13 (the measured range); set on
+    ``args.atol`` and said on stdout. Nothing for other films or with --atol."""
+    if getattr(args, "atol", None) is not None or scene is None or spec is None:
+        return
+    from ehl_jax._model.film_spec import neck_estimate
+
+    neck = neck_estimate(scene, spec)
+    if neck is None:
+        return
+    from ._common import DEFAULT_TOLERANCE
+
+    rtol = DEFAULT_TOLERANCE if args.rtol is None else args.rtol
+    atol = max(min(rtol, rtol * neck), 1e-13)
+    if atol < rtol:
+        args.atol = atol
+        print(
+            f"atol {atol:.3g}: rtol x the expected neck h/H ~ {neck:.3g} of the {spec.name} film (no --atol)"
+        )
+
+
+def _run_scene(scene, n, stokes, grid, config, film=None, notes: list | None = None, refine=None, **stops):
+    """(result, wall seconds, refinement) of a dimensionless (scene None) or physical run.
+
+    With ``refine`` (``refine_options``) the run goes through ``ehl_jax.refine_grid`` (finer
+    grids while the neck is under-resolved; each grid's step limit ``default_max_steps`` unless
+    --max-steps was given) and each step to a finer grid is printed ('refined: 200 -> 408 cells
+    (...)') and kept in ``notes``; else one run and refinement None. The last run's
+    model-validity warnings (quasi-static, film) and the resolution's (``_resolution_warning``)
+    are printed as 'warning:' lines on stderr and added to ``notes``; any other warning (the
+    compilation cache's) is printed only."""
+    import dataclasses
+
     import ehl_jax
 
+    caught_last: list = []
+
+    def once(on_grid):
+        on = config
+        if refine is not None and not refine["max_steps_given"]:
+            steps = default_max_steps(on_grid.n_cells, float(config.rtol))
+            on = config if steps == config.max_steps else dataclasses.replace(config, max_steps=steps)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ehl_jax.QuasiStaticWarning)
+            warnings.simplefilter("always", ehl_jax.FilmValidityWarning)
+            if scene is None:
+                out = ehl_jax.simulate_dimensionless(n, stokes, config=on, grid=on_grid, **stops)
+            else:
+                out = ehl_jax.simulate(scene, config=on, grid=on_grid, film=film, **stops)
+        caught_last[:] = caught
+        return out
+
     start = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", ehl_jax.QuasiStaticWarning)
-        warnings.simplefilter("always", ehl_jax.FilmValidityWarning)
-        if scene is None:
-            result = ehl_jax.simulate_dimensionless(n, stokes, config=config, grid=grid, **stops)
-        else:
-            result = ehl_jax.simulate(scene, config=config, grid=grid, film=film, **stops)
+    refinement = None
+    if refine is None:
+        result = once(grid)
+    else:
+        result, refinement = ehl_jax.refine_grid(
+            once, grid, max_cells=refine["max_cells"], accuracy=refine["accuracy"]
+        )
     wall_s = time.perf_counter() - start
     sys.stdout.flush()
+    if refinement is not None:
+        for line in refinement.lines:
+            print(line)
+            if notes is not None:
+                notes.append(line)
     model = (ehl_jax.QuasiStaticWarning, ehl_jax.FilmValidityWarning)
-    for warning in caught:  # every one is said; the model's doubts are also kept in result.json
+    for warning in caught_last:  # every one is said; the model's doubts are also kept in result.json
         warn(str(warning.message), notes if issubclass(warning.category, model) else None)
-    _resolution_warning(result, notes)
+    _resolution_warning(result, notes, refined=refinement is not None)
+    if refinement is not None and not refinement.resolved and not result.under_resolved:
+        warn(refinement.message, notes)  # a contact not converged (the neck's case said above)
     print(f"done in {wall_s:.2f} s")
-    return result, wall_s
+    return result, wall_s, refinement

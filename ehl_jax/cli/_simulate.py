@@ -6,6 +6,7 @@ from ._flags import (
     ACCURACY_HELP,
     add_film_flags,
     add_numerics_flags,
+    add_refine_flags,
     add_run_flags,
     add_scene_flags,
     write_flags,
@@ -23,8 +24,11 @@ from ._scene_args import (
     _scene,
     check_positive,
     check_solid,
+    default_max_steps,
     film_parts,
     film_record,
+    neck_atol,
+    refine_options,
     validity_lines,
     validity_record,
 )
@@ -44,7 +48,7 @@ def _add_simulate(sub) -> None:
     )
     add_scene_flags(p)
     add_film_flags(p)
-    add_numerics_flags(p, accuracy=None, accuracy_help=ACCURACY_HELP)
+    add_refine_flags(add_numerics_flags(p, accuracy=None, accuracy_help=ACCURACY_HELP))
     add_run_flags(p, DEFAULT_OUT)
     p.set_defaults(func=_cmd_simulate)
 
@@ -110,6 +114,8 @@ def _summary(result, wall_s: float, phi: float | None) -> str:
 
 
 def _cmd_simulate(args) -> int:
+    import dataclasses
+
     import ehl_jax
     from ehl_jax._units import printable
     from ehl_jax.io import atomic_dir, config_to_dict, plot_summary, versions, write_result
@@ -131,13 +137,23 @@ def _cmd_simulate(args) -> int:
     notes: list[str] = []  # result.json's "warnings": every 'warning:' line of the run
     if args.accuracy is not None:
         _resolve_accuracy(args, n, stokes, explicit_grid, notes)
+    neck_atol(args, scene, spec, notes)
     grid, config = _configs(args, notes=notes)
+    refine = refine_options(args)
     out = _out(args)
     print(
         f"compiling and running n={n:g}, St={stokes:.6g}, N={grid.n_cells} (first run compiles, ~5-10 s)",
         flush=True,
     )
-    result, wall_s = _run_scene(scene, n, stokes, grid, config, film=film, notes=notes)
+    result, wall_s, refinement = _run_scene(
+        scene, n, stokes, grid, config, film=film, notes=notes, refine=refine
+    )
+    if refinement is not None and refinement.refined:  # the grid and step limit of the last run
+        grid = dataclasses.replace(grid, n_cells=refinement.cells[-1])
+        if not refine["max_steps_given"]:
+            config = dataclasses.replace(
+                config, max_steps=default_max_steps(grid.n_cells, float(config.rtol))
+            )
     record = film_record(result, spec)
     print(printable(_summary(result, wall_s, phi)))
     print(validity_lines(record, choice, solid, notes))
@@ -145,6 +161,7 @@ def _cmd_simulate(args) -> int:
     extra = dict(
         wall_s=wall_s,
         config=config_to_dict(grid, config, scene),
+        refinement=None if refinement is None else refinement.as_dict(),
         versions=versions(),
         film_model=record,
         warnings=notes,

@@ -220,7 +220,8 @@ def bounce_to_dict(result: SimulationResult, **extra) -> dict:
         **extra: further entries.
 
     Returns:
-        A JSON-ready dict: the bounce's scalars at the top (status, restitution, ... and ``ok``;
+        A JSON-ready dict: the bounce's scalars at the top (status, restitution, ... and ``ok``,
+        the bounce's and the approach's;
         for a physical scene the minimum pressure also in Pa, and ``si``/``si_units``:
         ``bounce.si()``, the bounce in SI units), the approach's record as ``approach``, then
         ``extra``.
@@ -232,7 +233,7 @@ def bounce_to_dict(result: SimulationResult, **extra) -> dict:
     if bounce is None:
         raise ValueError("result.bounce is None: run with until='separation' (or a stop time or gap)")
     out = {name: getattr(bounce, name) for name in BOUNCE_FIELDS}
-    out["ok"] = bounce.ok
+    out["ok"] = bounce.ok and result.ok  # an approach refined to its cap unresolved is not a success
     if bounce.min_pressure_physical is not None:
         out["min_pressure_physical"] = bounce.min_pressure_physical
     si = bounce.si()
