@@ -13,7 +13,7 @@ from ehl_jax.cli import main
 
 # a tight solve, so that the central differences (step 1e-4 relative) are not swamped by
 # solver noise: at rtol = atol = 1e-8 the AD/FD agreement measured 6e-6 (n) and 6e-5 (St)
-FD_ARGS = ["--grid", "48", "--check-fd", "--rtol", "1e-8", "--atol", "1e-8"]
+FD_ARGS = ["--grid", "48", "--no-refine", "--check-fd", "--rtol", "1e-8", "--atol", "1e-8"]  # on 48 cells
 REQUIRED_KEYS = {
     "objective", "value", "gradient", "status", "message", "mode", "wall_s", "config", "versions",
 }  # fmt: skip
@@ -115,7 +115,7 @@ def test_failed_run_exits_1_and_writes_nulls(tmp_path, monkeypatch):
         return ehl_jax.GradientResult(nan, {k: nan for k in wrt}, "max_steps", "max_steps reached")
 
     monkeypatch.setattr(ehl_jax, "value_and_grad", failed)
-    code, stdout = run_cli(["gradient", "--grid", "48", "--check-fd", "--out", str(tmp_path)])
+    code, stdout = run_cli(["gradient", "--grid", "48", "--no-refine", "--check-fd", "--out", str(tmp_path)])
     assert code == 1
     assert "finite differences skipped" in stdout
     data = strict_json(tmp_path / "gradient.json")

@@ -14,10 +14,11 @@ from ehl_jax.cli import main
 
 # n = 2, k = 1 cm, 1 g at 0.2 m/s on E* = 1 MPa, rubber-like density: phi = 0.265, phi^(6/5) = 0.20
 # (the quasi-static solid in doubt, not refused); air with first-order slip forced: Kn >> 0.1 at
-# the neck; 32 cells: the neck spans fewer than NECK_CELLS_MIN = 12
+# the neck; 32 cells: the neck spans fewer than NECK_CELLS_MIN = 12, and --no-refine keeps the one
+# run (warned, exit 0) that the default would refine (tests/integration/test_refinement.py)
 DOUBTFUL = [
     *("--n 2 --k 0.01 --V 0.2 --mass 1e-3 --e-star 1e6 --density 1000".split()),
-    *("--fluid air --film gas --slip first-order --grid 32".split()),
+    *("--fluid air --film gas --slip first-order --grid 32 --no-refine".split()),
 ]
 
 

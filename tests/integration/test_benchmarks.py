@@ -43,6 +43,7 @@ SCRIPTS = {
     "step_profile": "step_profile_quick.json",
     "slipping_neck": "slipping_neck_quick.json",
     "tight_tolerance": "tight_tolerance_quick.json",
+    "refinement_cost": "refinement_cost_quick.json",
 }
 # the accuracy, convergence and physics studies (and the finished solver studies) live in benchmarks/studies/
 STUDIES = {
@@ -64,6 +65,7 @@ STUDIES = {
     "jacobian",
     "tight_tolerance",
     "slipping_neck",
+    "refinement_cost",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -113,6 +115,7 @@ SLOW = {
     "step_profile",
     "slipping_neck",
     "tight_tolerance",
+    "refinement_cost",
 }
 
 

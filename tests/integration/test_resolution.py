@@ -91,6 +91,7 @@ def test_cli_warns_of_an_under_resolved_run_and_of_a_grid_below_the_accuracy(tmp
                 "32",
                 "--accuracy",
                 "0.01",
+                "--no-refine",  # one run, warned (the default refines it: test_refinement.py)
                 "--no-cache",
                 "--out",
                 str(tmp_path / "a"),

@@ -22,7 +22,8 @@ import ehl_jax
 from ehl_jax._runtime import cache as _cache
 
 ROOT = Path(__file__).resolve().parents[2]
-RUN = ["-m", "ehl_jax.cli", "simulate", "--n", "2", "--stokes", "1000", "--grid", "32"]
+# --no-refine: one grid compiled (the default would refine this 32-cell neck of 9 cells)
+RUN = ["-m", "ehl_jax.cli", "simulate", "--no-refine", "--n", "2", "--stokes", "1000", "--grid", "32"]
 WARNING = "compilation cache:"
 
 

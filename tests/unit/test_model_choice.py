@@ -189,7 +189,19 @@ def test_cli_warns_when_first_order_slip_is_outside_its_validity(tmp_path, capsy
     from ehl_jax.cli import main
 
     out = tmp_path / "out"
-    argv = ["simulate", *AIR, "--fluid", "air", "--film", "gas", "--slip", "first-order", "--grid", "32"]
+    argv = [
+        "simulate",
+        *AIR,
+        "--fluid",
+        "air",
+        "--film",
+        "gas",
+        "--slip",
+        "first-order",
+        "--grid",
+        "32",
+        "--no-refine",
+    ]
     assert main([*argv, "--out", str(out)]) == 0
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if "first-order slip" in line]
