@@ -13,7 +13,7 @@ from ehl_jax.cli import main
 from ehl_jax.io import result_to_dict, write_result
 from ehl_jax.io._plots import summary_figure
 
-GRID = ["--grid", "48"]
+GRID = ["--grid", "48", "--no-refine"]  # the files of one 48-cell run (the neck there is near 12 cells)
 REQUIRED_KEYS = {
     "status", "message", "n", "stokes", "t_end", "t_end_shifted", "bubble_volume", "dimple_depth",
     "h_center", "h_min", "r_rim", "p_max", "r_p_max", "u_center", "energy_error", "steps_accepted",

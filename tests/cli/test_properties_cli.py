@@ -208,6 +208,8 @@ def _valid_simulate(tmp_path_factory, n, log_stokes, log_tol):
         repr(10.0**log_tol),
         "--grid",
         "32",
+        "--max-grid",
+        "64",  # the refinement at most once or twice, and an unresolved end exits 1 with ok false
         "--out",
         str(out),
     ]

@@ -202,6 +202,7 @@ def test_config_roundtrip_reproduces_the_run(tmp_path):
         "water",
         "--grid",
         "32",
+        "--no-refine",  # one grid: the refinement's record holds wall times, which differ run to run
         "--out",
         str(first),
     ]

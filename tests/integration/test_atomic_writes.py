@@ -109,7 +109,7 @@ def _main(argv):
 
 def test_simulate_failing_while_writing_leaves_no_folder_and_keeps_an_old_one(tmp_path, monkeypatch):
     out = tmp_path / "run"
-    argv = ["simulate", "--grid", "32", "--out", str(out)]
+    argv = ["simulate", "--grid", "32", "--no-refine", "--out", str(out)]  # one grid: about the writes
     with monkeypatch.context() as patch:
         _crash_after_writing(patch, ehl_jax.io, "plot_summary")  # result.json and .npz written, then a crash
         with pytest.raises(Crash):
@@ -118,12 +118,14 @@ def test_simulate_failing_while_writing_leaves_no_folder_and_keeps_an_old_one(tm
     assert _main(argv) == 0
     before = _snapshot(out)
     assert set(before) == {"config.json", "result.json", "result.npz", "summary.png"}
-    assert _main(["simulate", "--n", "3", "--grid", "32", "--out", str(out)]) == 2  # no --overwrite: refused
+    assert (
+        _main(["simulate", "--n", "3", "--grid", "32", "--no-refine", "--out", str(out)]) == 2
+    )  # no --overwrite: refused
     assert _snapshot(out) == before and _no_partial(out)
     with monkeypatch.context() as patch:
         _crash_after_writing(patch, ehl_jax.io, "write_result")
         with pytest.raises(Crash):
-            _main(["simulate", "--n", "3", "--grid", "32", "--overwrite", "--out", str(out)])
+            _main(["simulate", "--n", "3", "--grid", "32", "--no-refine", "--overwrite", "--out", str(out)])
     assert _snapshot(out) == before and _no_partial(out)
 
 
@@ -133,7 +135,7 @@ def test_gradient_failing_leaves_no_folder(tmp_path, monkeypatch):
     monkeypatch.setattr(ehl_jax, "value_and_grad", lambda *args, **kwargs: result)
     _crash_after_writing(monkeypatch, ehl_jax.io, "write_gradient")
     with pytest.raises(Crash):
-        _main(["gradient", "--grid", "32", "--out", str(out)])
+        _main(["gradient", "--grid", "32", "--no-refine", "--out", str(out)])  # no forward check run
     assert not out.exists() and _no_partial(out)
 
 

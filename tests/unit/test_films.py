@@ -274,6 +274,7 @@ def test_cli_gas_film_writes_its_model(tmp_path):
             "gas",
             "--grid",
             "64",
+            "--no-refine",  # the record of one 64-cell run (its neck is one cell: the default refines)
             "--out",
             str(tmp_path / "out"),
         ]

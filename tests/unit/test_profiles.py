@@ -137,7 +137,20 @@ def _sphere_csv(path, rows=None):
     return path
 
 
-FLAGS = ["--V", "0.05", "--mass", "1.7e-3", "--e-star", "1.4e6", "--eta", "1.81e-5", "--grid", "48"]
+# one 48-cell run (--no-refine: this St ~ 5000 neck is under-resolved there, the default would refine)
+FLAGS = [
+    "--V",
+    "0.05",
+    "--mass",
+    "1.7e-3",
+    "--e-star",
+    "1.4e6",
+    "--eta",
+    "1.81e-5",
+    "--grid",
+    "48",
+    "--no-refine",
+]
 
 
 def test_cli_simulates_a_profile_file(tmp_path):
