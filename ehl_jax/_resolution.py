@@ -484,7 +484,7 @@ def simulate_refined(
         stokes (float): St of a dimensionless run (> 0); None with a ``Scene``.
         grid: the starting grid (None: 200 clustered cells).
         config: the ``SolverConfig`` (None: the default).
-        film: the film model (None: incompressible), as for ``simulate``.
+        film (AbstractFilm | None): the film model (None: incompressible), as for ``simulate``.
         max_cells: the most cells a run may have (an int >= the starting grid's; default 1600).
         accuracy: the relative change of a contact's time and radius accepted between grids (in
             (0, 1); default 0.01).

@@ -106,7 +106,8 @@ def add_tolerance_flags(group) -> None:
         "--atol",
         type=float,
         default=None,
-        help=f"absolute tolerance of the solver (default {DEFAULT_TOLERANCE:g})",
+        help=f"absolute tolerance of the solver (default {DEFAULT_TOLERANCE:g}; simulate, bounce and "
+        "gradient of a gas film: min(rtol, rtol x the chooser's neck estimate h/H))",
     )
 
 

@@ -134,3 +134,27 @@ def test_cli_cap_exits_1_with_ok_false_and_no_refine_keeps_one_run(tmp_path, cap
     assert data["ok"] is True and data["status"] == "contact" and data["refinement"] is None
     assert data["grid_n"] == 32 and "--grid 64 or more" in capsys.readouterr().err
     assert main([*argv, "--max-grid", "16", "--out", str(tmp_path / "bad")]) == 2
+
+
+@pytest.mark.slow
+def test_gradient_cli_checks_the_neck_and_the_cap_exits_1(tmp_path):
+    """gradient at n = 2, St = 1e5 from 32 cells with --max-grid 32: the forward check ends
+    under_resolved, the gradient is not a success (value null, ok false, exit 1); about 60 s on the
+    shared 2-core machine (the gradient's compilation)."""
+    argv = ["gradient", "--stokes", "1e5", "--grid", "32", "--max-grid", "32", "--no-cache"]
+    assert main([*argv, "--out", str(tmp_path / "g")]) == 1
+    data = json.loads((tmp_path / "g" / "gradient.json").read_text())
+    assert data["ok"] is False and data["status"] == "under_resolved" and data["value"] is None
+    assert data["refinement"]["resolved"] is False
+
+
+@pytest.mark.slow
+def test_bounce_cli_refines_the_approach(tmp_path):
+    """bounce at n = 2, St = 1000 from 32 cells (a neck of 9): the approach and the bounce run on the
+    refined grid, exit 0; about 90 s on the shared 2-core machine (two bounce programs compiled)."""
+    assert main(["bounce", "--grid", "32", "--no-cache", "--out", str(tmp_path / "b")]) == 0
+    data = json.loads((tmp_path / "b" / "result.json").read_text())
+    cells = [trial["cells"] for trial in data["refinement"]["trials"]]
+    assert cells[0] == 32 and len(cells) >= 2 and data["approach"]["grid_n"] == cells[-1]
+    assert data["ok"] is True and data["approach"]["neck_cells"] >= NECK_CELLS_MIN
+    assert data["config"]["grid"]["n_cells"] == cells[-1]
