@@ -72,13 +72,13 @@ def _cmd_warmup(args, build_parser) -> int:
     if bad or not only:
         raise ValueError(f"--only {args.only}: choose among {','.join(WARMUP_TARGETS)}")
     jobs = []
-    for n_cells in grids:
+    for n_cells in grids:  # --no-refine: the programs of that grid alone
         if "simulate" in only:
-            jobs.append((f"simulate --grid {n_cells}", ["simulate", "--grid", str(n_cells)]))
+            jobs.append((f"simulate --grid {n_cells}", ["simulate", "--grid", str(n_cells), "--no-refine"]))
         if "gradient" in only:
-            jobs.append((f"gradient --grid {n_cells}", ["gradient", "--grid", str(n_cells)]))
+            jobs.append((f"gradient --grid {n_cells}", ["gradient", "--grid", str(n_cells), "--no-refine"]))
         if "bounce" in only:
-            jobs.append((f"bounce --grid {n_cells}", ["bounce", "--grid", str(n_cells)]))
+            jobs.append((f"bounce --grid {n_cells}", ["bounce", "--grid", str(n_cells), "--no-refine"]))
     if "optimize" in only:
         jobs.append(("ehl-optimize --steps 0 (grid 100)", None))
     before = cache_stats(folder) if folder is not None else (0, 0)
