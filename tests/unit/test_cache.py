@@ -401,6 +401,7 @@ def test_warmup_warms_the_bounce_and_reports_the_folder(tmp_path):
             "500",
             "--grid",
             "32",
+            "--no-refine",  # the warmed grid alone (a refined grid would compile anew)
             "--out",
             str(tmp_path / "out"),
         ],
