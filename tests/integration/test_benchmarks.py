@@ -47,6 +47,7 @@ SCRIPTS = {
     "observed_order": "observed_order_quick.json",
     "bounce_status_map": "bounce_status_map_quick.json",
     "calibration_coverage": "calibration_coverage_quick.json",
+    "refinement_cost": "refinement_cost_quick.json",
 }
 # the accuracy, convergence and physics studies (and the finished solver studies) live in benchmarks/studies/
 STUDIES = {
@@ -72,6 +73,7 @@ STUDIES = {
     "observed_order",
     "bounce_status_map",
     "calibration_coverage",
+    "refinement_cost",
 }
 
 # smaller still than the scripts' own quick presets, where they take the options
@@ -125,6 +127,7 @@ SLOW = {
     "observed_order",
     "bounce_status_map",
     "calibration_coverage",
+    "refinement_cost",
 }
 
 
