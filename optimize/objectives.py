@@ -39,6 +39,9 @@ import ehl_jax
 
 from ._names import OBJECTIVE_NAMES
 
+# the run statuses whose objective counts (one source: ehl_jax.Status.ok)
+_SUCCESS_NAMES = frozenset(status.name for status in ehl_jax.Status if status.ok)
+
 __all__ = [
     "Objective",
     "Evaluation",
@@ -132,7 +135,7 @@ class Evaluation:
         finite = math.isfinite(self.value) and all(
             np.all(np.isfinite(np.asarray(g, dtype=float))) for g in self.gradient.values()
         )
-        return self.status in ("rebound", "contact") and finite
+        return finite and self.status in _SUCCESS_NAMES
 
 
 @dataclasses.dataclass(frozen=True)
