@@ -47,6 +47,7 @@ from ._solve import (
     approach,
     checked_status,
     integrate,
+    solver_for_step,
     start_state,
     traced_config,
 )
@@ -278,8 +279,9 @@ def rebound_start(
     t_to = jnp.where(usable, t_to, t_from + 1.0)
     terms = dfx.ODETerm(_solve_field)
     args = (forcing, model, config.contact_floor)
-    solver_state = config.solver.init(terms, t_from, t_to, y_from, args)
-    y, error, _, _, result = config.solver.step(terms, t_from, t_to, y_from, args, solver_state, False)
+    solver = solver_for_step(config)  # an implicit solver's root finder needs the tolerances here
+    solver_state = solver.init(terms, t_from, t_to, y_from, args)
+    y, error, _, _, result = solver.step(terms, t_from, t_to, y_from, args, solver_state, False)
     # a step guard's refusal (``GapGuard``) is an infinite error estimate
     finite = jnp.all(jnp.isfinite(y)) & jnp.all(jnp.isfinite(error))
     ok = usable & (result == dfx.RESULTS.successful) & finite

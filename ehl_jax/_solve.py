@@ -39,6 +39,7 @@ from ._types import Scalar, float64_array
 
 __all__ = [
     "solver_message",
+    "solver_for_step",
     "tolerance_warnings",
     "SolverConfig",
     "Trajectory",
@@ -350,6 +351,37 @@ def controller(config: SolverConfig) -> dfx.PIDController:
         icoeff=config.icoeff,
         dtmin=config.dtmin,
         force_dtmin=False,
+    )
+
+
+def solver_for_step(config: SolverConfig) -> dfx.AbstractSolver:
+    """The run's solver, ready for a ``step`` outside ``diffrax.diffeqsolve``.
+
+    An implicit diffrax solver whose root finder takes the step-size controller's tolerances
+    (``diffrax.with_stepsize_controller_tols``, as ``kvaerno5_solver``'s does) holds placeholders
+    until ``diffeqsolve`` fills them in from its controller; this fills them in the same way from
+    ``controller(config)``. Any other solver is returned as it is.
+
+    Args:
+        config: the run's ``SolverConfig``.
+
+    Returns:
+        The solver, with concrete root-finder tolerances where it had placeholders.
+    """
+    solver = config.solver
+    finder = getattr(solver, "root_finder", None)
+    if not isinstance(solver, dfx.AbstractImplicitSolver) or finder is None:
+        return solver
+    ctrl = controller(config)
+    names = [
+        a for a in ("rtol", "atol", "norm") if type(getattr(finder, a, None)).__name__ == "_UseStepSizeTol"
+    ]
+    if not names:
+        return solver
+    return eqx.tree_at(
+        lambda s: tuple(getattr(s.root_finder, a) for a in names),
+        solver,
+        tuple(getattr(ctrl, a) for a in names),
     )
 
 

@@ -377,3 +377,21 @@ def test_tight_tolerance_bounce_does_not_collapse_at_its_start():
     assert (
         collapsed.energy_error < 1e-4
     )  # the bounce's energy balance, as test_energy_closes_through_the_bounce
+
+
+def test_kvaerno5_bounce_starts_from_its_own_step_and_closes_the_energy():
+    """The bounce starts with one solver step to rebound onset (``rebound_start``): Kvaerno5's root
+    finder takes the controller's tolerances, which only diffeqsolve filled in before
+    (``solver_for_step``; the step raised a TypeError). On 32 cells at its safe rtol = atol = 1e-6
+    the bounce separates and its energy balance closes (measured 3.0e-4 on this coarse grid, where
+    Rodas4's default bounces measured 1.6e-4 at 48 cells; the 1e-4 of docs/model.md#bounce is at
+    the default 200): within 1e-3."""
+    run = ehl_jax.simulate_dimensionless(
+        2.0,
+        100.0,
+        grid=GridConfig(n_cells=32),
+        until="separation",
+        config=ehl_jax.SolverConfig(solver=ehl_jax.kvaerno5_solver()),
+    )
+    assert run.bounce.status == "separated", run.bounce.message
+    assert 0.0 < run.bounce.restitution < 1.0 and run.bounce.energy_error < 1e-3
