@@ -38,9 +38,21 @@ WARM_TARGET_S = 2.0
 DESIGN_GRID = 100  # cells of the design-step row (the optimiser's default grid)
 
 
-def _pin():
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+def _run_pinned(argv, **kwargs) -> subprocess.CompletedProcess:
+    """``subprocess.run(argv, **kwargs)`` with the child pinned to this process's first core.
+
+    The child is pinned from here right after it starts (``os.sched_setaffinity`` on its pid), not
+    by a ``preexec_fn``: a ``preexec_fn`` makes Python fork with the fork hooks run, and in a
+    process where JAX already runs (the benchmarks' test runs them one after another) JAX's hook
+    warns that fork and its threads may deadlock, which the test suite turns into a failure."""
+    with subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kwargs) as proc:
+        if hasattr(os, "sched_setaffinity"):
+            try:
+                os.sched_setaffinity(proc.pid, {sorted(os.sched_getaffinity(0))[0]})
+            except ProcessLookupError:  # already gone
+                pass
+        out, err = proc.communicate()
+    return subprocess.CompletedProcess(argv, proc.returncode, out, err)
 
 
 def _cpu() -> float:
@@ -55,7 +67,7 @@ def _run(argv, cache, out_dir=None) -> tuple[float, float]:
     env.setdefault("OPENBLAS_NUM_THREADS", "1")
     cmd = [sys.executable, "-m", *argv] + (["--out", str(out_dir)] if out_dir is not None else [])
     start, cpu = time.perf_counter(), _cpu()
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, preexec_fn=_pin, cwd=ROOT)
+    proc = _run_pinned(cmd, env=env, text=True, cwd=ROOT)
     wall, cpu = time.perf_counter() - start, _cpu() - cpu
     if proc.returncode != 0:
         print(f"  {' '.join(argv)}: exit {proc.returncode}\n{proc.stderr[-2000:]}", file=sys.stderr)
@@ -151,11 +163,9 @@ def phases(
                 argv = [sys.executable, str(HERE / "_phases.py"), command, str(cache), str(grid or 200)]
                 argv += ["--traced"] if kind == "traced" else []
                 if kind != "cold" and i == 0:  # fill the folder with what this kind reads
-                    subprocess.run(argv, capture_output=True, preexec_fn=_pin, cwd=ROOT, env=_child_env())
+                    _run_pinned(argv, cwd=ROOT, env=_child_env())
                 start = time.perf_counter()
-                proc = subprocess.run(
-                    argv, capture_output=True, text=True, preexec_fn=_pin, cwd=ROOT, env=_child_env()
-                )
+                proc = _run_pinned(argv, text=True, cwd=ROOT, env=_child_env())
                 wall = time.perf_counter() - start
                 if proc.returncode != 0:
                     print(proc.stderr[-2000:], file=sys.stderr)

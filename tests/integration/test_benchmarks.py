@@ -170,3 +170,19 @@ def test_quick_preset_writes_json(name, tmp_path, monkeypatch):
     assert code in (0, None)
     data = json.loads((tmp_path / SCRIPTS[name]).read_text())
     assert data
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "sched_getaffinity"), reason="core affinity is Linux's")
+def test_cold_start_spawns_pinned_children_without_forking_jax():
+    """cold_start's children are pinned after they start, not by a preexec_fn: a preexec_fn makes
+    Python run the fork hooks, and in this process, where JAX already runs, JAX's hook warns (an
+    unraisable RuntimeWarning that the suite turns into a failure; the quick preset failed so
+    whenever an earlier test had started JAX). The child runs on one core."""
+    import jax.numpy as jnp
+
+    float(jnp.ones(2).sum())  # JAX running in this process
+    module = _load("cold_start")
+    proc = module._run_pinned(
+        [sys.executable, "-c", "import os; print(len(os.sched_getaffinity(0)))"], text=True
+    )
+    assert proc.returncode == 0 and proc.stdout.strip() == "1", proc
