@@ -19,7 +19,23 @@ def strict_json(path):
     return json.loads(path.read_text(), parse_constant=no_constant)
 
 
-def run_cli(argv):
+# the commands that refine an under-resolved grid by default (a second compile and run); a test
+# that is not about the refinement runs them on its one grid
+_REFINING = ("simulate", "bounce", "gradient")
+
+
+def run_cli(argv, *, refine: bool = False):
+    """ehl-jax's main in-process: (exit code, stdout). simulate, bounce and gradient get
+    ``--no-refine`` unless ``refine`` or the argv sets the refinement (--max-grid, --no-refine):
+    tests/integration/test_refinement.py checks the refinement end to end."""
+    argv = list(argv)
+    if (
+        not refine
+        and argv
+        and argv[0] in _REFINING
+        and not any(a.split("=")[0] in ("--max-grid", "--no-refine") for a in argv)
+    ):
+        argv.append("--no-refine")
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         code = main(argv)
