@@ -318,8 +318,8 @@ def test_min_pressure_is_located_between_steps_against_a_dense_resolve():
     valid = np.isfinite(times)
     times = np.concatenate([[float(trajectory.approach.t_end)], times[valid]])
     states = np.concatenate(
-        [np.asarray(trajectory.approach.end_state)[None], np.asarray(trajectory.step_states)[valid]]
-    )
+        [np.asarray(trajectory.start_state)[None], np.asarray(trajectory.step_states)[valid]]
+    )  # the rows the bounce's observables read: its start state (rebound_start), then its steps
     ginv = np.asarray(model.kernel.inverse)
     p = states[:, : GRID.n_cells] @ ginv.T
     sampled = p.min()
